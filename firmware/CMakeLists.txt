@@ -1,0 +1,18 @@
+# imptrack::firmware: the controller core (header-only, freestanding: no heap, no exceptions,
+# no RTTI, no Eigen, no OS or bus types).
+add_library(imptrack_firmware INTERFACE)
+add_library(imptrack::firmware ALIAS imptrack_firmware)
+target_include_directories(imptrack_firmware INTERFACE
+  "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>")
+target_compile_features(imptrack_firmware INTERFACE cxx_std_20)
+
+# Compiles every controller instantiation under the firmware rules, so a violation of
+# -fno-exceptions, -fno-rtti or the warning set fails the build on every target.
+add_library(imptrack_firmware_check STATIC src/firmware_check.cpp)
+target_link_libraries(imptrack_firmware_check PRIVATE imptrack::firmware)
+imptrack_firmware_rules(imptrack_firmware_check)
+
+# MCU images, start-up code and link rules (cross builds only; see toolchain/).
+if(CMAKE_CROSSCOMPILING)
+  add_subdirectory(targets)
+endif()

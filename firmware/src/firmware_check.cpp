@@ -1,0 +1,15 @@
+// Instantiates the controller for every scalar type under the firmware compile rules
+// (see tools/cmake/ImptrackFirmwareRules.cmake): if the core ever needed exceptions, RTTI, an
+// implicit float-to-double promotion or a narrowing conversion, this file would stop compiling.
+#include "imptrack/controller.hpp"
+#include "imptrack/fixed.hpp"
+
+namespace imptrack {
+
+template class Controller<double, double, 3, 2>;
+template class Controller<float, float, 3, 2>;
+template class Controller<Fixed<24>, Fixed<27>, 3, 2>;
+template class Controller<float, float, 1, 1>;
+template class Controller<Fixed<20>, Fixed<30>, 4, 3>;
+
+}  // namespace imptrack

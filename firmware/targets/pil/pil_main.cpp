@@ -1,0 +1,144 @@
+// The PIL image: the cross-built controller, fed a recorded input sequence through the target
+// HAL backend (semihosting), writing the command sequence back. tests/pil compares the output
+// with the host build bit for bit; tools/mcu-report counts the instructions between the
+// imptrack_pil_* labels below in a QEMU execution trace.
+//
+// Build flavour (set by firmware/targets/CMakeLists.txt): IMPTRACK_PIL_FIXED selects the
+// fixed-point controller (Cortex-M0+), otherwise the float controller (Cortex-M4F).
+#include <cstddef>
+#include <cstdint>
+
+#include "imptrack/controller.hpp"
+#include "imptrack/hal/semihosting.hpp"
+#include "imptrack/targets/cycle.hpp"
+#include "imptrack/targets/pil_format.hpp"
+#include "imptrack/targets/target_params.hpp"
+#include "semihosting_port.hpp"
+
+#ifndef IMPTRACK_TARGET_NAME
+#define IMPTRACK_TARGET_NAME "unknown"
+#endif
+
+// Instruction-count probes: global labels (no instruction of their own) at the boundaries of the
+// control cycle and of the control step. The memory clobber keeps loads and stores on their side.
+#define IMPTRACK_PIL_LABEL(name) \
+  asm volatile(".global " #name "\n" #name ":" ::: "memory")
+
+namespace {
+
+namespace ih = imptrack;
+namespace semi = imptrack::hal::semihosting;
+namespace P = imptrack::targets::params;
+
+#if defined(IMPTRACK_PIL_FIXED)
+using Value = P::FixedValue;
+using Coef = P::FixedCoef;
+constexpr const auto& kParams = P::kFixed;
+constexpr ih::pil::Scalar kScalar = ih::pil::Scalar::kFixed;
+constexpr std::uint32_t kValueFrac = static_cast<std::uint32_t>(Value::frac_bits);
+constexpr std::uint32_t kCoefFrac = static_cast<std::uint32_t>(Coef::frac_bits);
+#else
+using Value = float;
+using Coef = float;
+constexpr const auto& kParams = P::kFloat;
+constexpr ih::pil::Scalar kScalar = ih::pil::Scalar::kFloat;
+constexpr std::uint32_t kValueFrac = 0;
+constexpr std::uint32_t kCoefFrac = 0;
+#endif
+
+constexpr std::size_t kN = P::kN;
+using Ctl = ih::Controller<Value, Coef, P::kN, P::kR>;
+using Cycle = ih::targets::Cycle<Ctl>;
+using Input = ih::pil::InputRecord<kN>;
+
+Ctl g_controller;
+Input g_input;
+ih::pil::OutputRecord g_output;
+ih::targets::SemihostingPort<kN> g_port;
+
+// Forces a step result into a register before the step_end label.
+template <typename T>
+inline void keep(T v) noexcept {
+  if constexpr (ih::is_fixed_v<T>) {
+    asm volatile("" ::"r"(v.raw()));
+  } else {
+    asm volatile("" ::"t"(v));
+  }
+}
+
+// One control cycle. noipa: exactly one copy, so the labels are unique.
+__attribute__((noipa)) void control_cycle(Ctl& c, const Input& in, ih::pil::OutputRecord& out) {
+  IMPTRACK_PIL_LABEL(imptrack_pil_cycle_begin);
+  Value x[kN];
+  Value y;
+  Value y_r;
+  Cycle::unpack(in, x, y, y_r);
+  Cycle::supervise(c, in, x);
+  IMPTRACK_PIL_LABEL(imptrack_pil_step_begin);
+  const Ctl::Output o = c.step(x, y, y_r);
+  keep(o.u);
+  keep(o.v);
+  asm volatile("" ::"r"(o.saturated), "r"(o.held));
+  IMPTRACK_PIL_LABEL(imptrack_pil_step_end);
+  Cycle::pack(c, o, out);
+  IMPTRACK_PIL_LABEL(imptrack_pil_cycle_end);
+}
+
+// Stack high-water mark of one cycle: paint below the current stack pointer, run the cycle,
+// find the deepest overwritten word. Volatile accesses keep the compiler from calling memset.
+extern "C" std::uint32_t __stack_limit__[];
+constexpr std::uint32_t kPaint = 0xC5C5C5C5u;
+constexpr std::size_t kPaintWords = 192;  // 768 bytes, well inside the 1 KiB stack
+
+std::uint32_t measured_cycle(std::uint32_t& max_depth) {
+  std::uint32_t* sp;
+  asm volatile("mov %0, sp" : "=r"(sp));
+  volatile std::uint32_t* lo = sp - kPaintWords;
+  if (lo < __stack_limit__) lo = __stack_limit__;
+  for (volatile std::uint32_t* p = lo; p < sp; ++p) *p = kPaint;
+  control_cycle(g_controller, g_input, g_output);
+  volatile std::uint32_t* p = lo;
+  while (p < sp && *p == kPaint) ++p;
+  const auto depth = static_cast<std::uint32_t>(reinterpret_cast<std::uintptr_t>(sp) -
+                                                reinterpret_cast<std::uintptr_t>(p));
+  if (depth > max_depth) max_depth = depth;
+  return depth;
+}
+
+[[noreturn]] void fail(const char* what) {
+  semi::write0("imptrack-pil: FAIL ");
+  semi::write0(what);
+  semi::write0("\n");
+  semi::exit(1);
+}
+
+}  // namespace
+
+extern "C" [[noreturn]] void imptrack_target_fatal(const char* what) { fail(what); }
+
+int main() {
+  ih::pil::PilHeader h{};
+  if (!g_port.open(h)) fail("cannot open pil_input.bin / pil_output.bin");
+  if (h.magic != ih::pil::kMagic || h.version != ih::pil::kVersion) fail("bad input header");
+  if (h.scalar != static_cast<std::uint32_t>(kScalar) || h.n != P::kN || h.r != P::kR ||
+      h.value_frac != kValueFrac || h.coef_frac != kCoefFrac) {
+    fail("input was generated for another scalar type or order");
+  }
+  if (Ctl::create(kParams, g_controller) != ih::Status::kOk) fail("parameters rejected");
+
+  std::uint32_t max_depth = 0;
+  for (std::uint32_t k = 0; k < h.steps; ++k) {
+    if (!g_port.receive(g_input)) fail("short input file");
+    (void)measured_cycle(max_depth);
+    if (!g_port.send(g_output)) fail("cannot write output");
+  }
+  g_port.finish();
+  semi::write0("imptrack-pil: target=" IMPTRACK_TARGET_NAME " params=");
+  semi::write0(ih::targets::kParamsName);
+  semi::write0(" steps=");
+  semi::write_u32(h.steps);
+  semi::write0(" cycle_stack_bytes=");
+  semi::write_u32(max_depth);
+  semi::write0(" status=ok\n");
+  semi::exit(0);
+}

@@ -1,0 +1,6 @@
+imptrack_add_test(test_fixed.cpp LABEL unit LIBS imptrack::firmware)
+imptrack_add_test(test_controller.cpp LABEL unit LIBS imptrack::firmware)
+imptrack_add_test(test_controller_reference.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
+imptrack_add_test(test_controller_fixed.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
+imptrack_add_test(test_closed_loop.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
+imptrack_add_test(test_model.cpp LABEL unit LIBS imptrack::model)

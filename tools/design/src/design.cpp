@@ -1,0 +1,676 @@
+#include "design.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include <nlopt.hpp>
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "imptrack/model/linear.hpp"
+
+namespace imptrack::design {
+
+namespace {
+
+std::vector<std::vector<MPoly>> augmented(const Spec& s, std::vector<MPoly>& bt) {
+  const std::size_t n = s.n(), r = s.r(), N = n + r, l = s.l();
+  const MPoly zero(l);
+  std::vector<std::vector<MPoly>> m(N, std::vector<MPoly>(N, zero));
+  for (std::size_t i = 0; i + 1 < r; ++i) m[i][i + 1] = MPoly::constant(l, 1.0);
+  for (std::size_t j = 0; j < r; ++j) m[r - 1][j] = MPoly::constant(l, -s.ref_d[r - 1 - j]);
+  for (std::size_t j = 0; j < n; ++j) m[r - 1][r + j] = s.c[j];
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = 0; j < n; ++j) m[r + i][r + j] = s.a[i][j];
+  }
+  bt.assign(N, zero);
+  for (std::size_t i = 0; i < n; ++i) bt[r + i] = s.b[i];
+  return m;
+}
+
+Poly charpoly_m(const std::vector<std::vector<MPoly>>& m, std::size_t l) {
+  return charpoly(m, MPoly(l), MPoly::constant(l, 1.0));
+}
+
+std::vector<double> eval_poly(const Poly& p, const std::vector<double>& t) {
+  std::vector<double> v;
+  for (const auto& c : p) v.push_back(c.eval_mid(t));
+  return v;
+}
+
+// Diagonal similarity (Osborne, powers of two) that balances row and column norms.
+Eigen::VectorXd balance_scaling(const Eigen::MatrixXd& a) {
+  const Eigen::Index n = a.rows();
+  Eigen::VectorXd d = Eigen::VectorXd::Ones(n);
+  Eigen::MatrixXd m = a;
+  for (int it = 0; it < 50; ++it) {
+    bool changed = false;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      double c = 0, r = 0;
+      for (Eigen::Index j = 0; j < n; ++j) {
+        if (j == i) continue;
+        c += std::abs(m(j, i));
+        r += std::abs(m(i, j));
+      }
+      if (c == 0 || r == 0) continue;
+      double f = 1.0;
+      const double sum = c + r;
+      double g = r / 2.0;
+      while (c < g) { f *= 2; c *= 4; }
+      g = r * 2.0;
+      while (c > g) { f /= 2; c /= 4; }
+      if ((c + r) / f < 0.95 * sum) {
+        changed = true;
+        d(i) *= f;
+        m.col(i) *= f;
+        m.row(i) /= f;
+      }
+    }
+    if (!changed) break;
+  }
+  return d;  // m = D^-1 a D
+}
+
+Eigen::VectorXcd eigenvalues_balanced(const Eigen::MatrixXd& a) {
+  const Eigen::VectorXd d = balance_scaling(a);
+  const Eigen::MatrixXd m = d.cwiseInverse().asDiagonal() * a * d.asDiagonal();
+  Eigen::EigenSolver<Eigen::MatrixXd> es(m, false);
+  return es.eigenvalues();
+}
+
+std::vector<std::vector<double>> grid_points(const Spec& s, int g) {
+  std::vector<std::size_t> act;
+  for (std::size_t i = 0; i < s.l(); ++i) {
+    if (s.params[i].hi > s.params[i].lo) act.push_back(i);
+  }
+  std::vector<std::vector<double>> pts;
+  std::size_t total = 1;
+  for (std::size_t k = 0; k < act.size(); ++k) total *= static_cast<std::size_t>(g);
+  for (std::size_t idx = 0; idx < total; ++idx) {
+    std::vector<double> t(s.l(), 0.0);
+    std::size_t rem = idx;
+    for (std::size_t k = 0; k < act.size(); ++k) {
+      t[act[k]] = g == 1 ? 0.5 : static_cast<double>(rem % static_cast<std::size_t>(g)) / (g - 1);
+      rem /= static_cast<std::size_t>(g);
+    }
+    pts.push_back(t);
+  }
+  return pts;
+}
+
+double poly_max_real_root(const std::vector<double>& c) {  // c: highest first
+  std::size_t k = c.size() - 1;
+  if (k == 0) return -std::numeric_limits<double>::infinity();
+  Eigen::MatrixXd comp = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k));
+  for (std::size_t j = 0; j < k; ++j) comp(0, static_cast<Eigen::Index>(j)) = -c[j + 1] / c[0];
+  for (std::size_t i = 1; i < k; ++i) comp(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(i - 1)) = 1.0;
+  return eigenvalues_balanced(comp).real().maxCoeff();
+}
+
+}  // namespace
+
+std::vector<std::vector<double>> vertices_t(const Spec& s) { return grid_points(s, 2); }
+
+Poly closed_loop_poly(const Spec& s, const std::vector<double>& f) {
+  std::vector<MPoly> bt;
+  auto m = augmented(s, bt);
+  const std::size_t N = m.size();
+  if (f.size() != N) throw std::invalid_argument("closed_loop_poly: need n + r gains");
+  for (std::size_t i = 0; i < N; ++i) {
+    for (std::size_t j = 0; j < N; ++j) m[i][j] = m[i][j] + bt[i].scaled(Interval(f[j]));
+  }
+  return charpoly_m(m, s.l());
+}
+
+std::vector<Poly> a_star_star(const Spec& s) {
+  const std::size_t N = s.n() + s.r();
+  std::vector<Poly> cols;
+  const Poly p0 = closed_loop_poly(s, std::vector<double>(N, 0.0));
+  cols.push_back(p0);
+  for (std::size_t j = 0; j < N; ++j) {
+    std::vector<double> e(N, 0.0);
+    e[j] = 1.0;
+    Poly pj = closed_loop_poly(s, e);
+    for (std::size_t k = 0; k < pj.size(); ++k) pj[k] = pj[k] - p0[k];
+    cols.push_back(pj);
+  }
+  return cols;
+}
+
+Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<std::string>& names,
+                           const std::vector<bool>& active, long max_boxes) {
+  Certificate cert;
+  const std::size_t l = active.size();
+  const std::size_t nc = conds.size();
+  std::vector<double> centre(l, 0.5);
+  std::vector<double> scale(nc);
+  for (std::size_t k = 0; k < nc; ++k) scale[k] = std::max(std::abs(conds[k].eval_mid(centre)), 1e-300);
+  cert.min_rel_lower = std::numeric_limits<double>::infinity();
+  struct Box {
+    std::vector<double> lo, hi;
+    std::vector<char> todo;
+  };
+  std::deque<Box> queue;
+  std::vector<double> lo0(l, 0.0), hi0(l, 1.0);
+  for (std::size_t i = 0; i < l; ++i) {
+    if (!active[i]) hi0[i] = 0.0;
+  }
+  queue.push_back({lo0, hi0, std::vector<char>(nc, 1)});
+  while (!queue.empty()) {
+    if (cert.boxes >= max_boxes) {
+      cert.budget_exhausted = true;
+      return cert;
+    }
+    Box b = std::move(queue.front());
+    queue.pop_front();
+    ++cert.boxes;
+    std::vector<double> w(l), mid(l);
+    for (std::size_t i = 0; i < l; ++i) {
+      w[i] = b.hi[i] - b.lo[i];
+      mid[i] = 0.5 * (b.lo[i] + b.hi[i]);
+    }
+    bool all = true;
+    for (std::size_t k = 0; k < nc; ++k) {
+      if (!b.todo[k]) continue;
+      const MPoly sub = conds[k].substitute(b.lo, w);
+      const Interval rg = sub.range_unit_box();
+      if (rg.lower() > 0) {
+        b.todo[k] = 0;
+        const double rel = rg.lower() / scale[k];
+        if (rel < cert.min_rel_lower) {
+          cert.min_rel_lower = rel;
+          cert.weakest = names[k];
+        }
+        continue;
+      }
+      const Interval at_mid = conds[k].eval(mid);
+      if (at_mid.upper() <= 0) {
+        cert.counter_t = mid;
+        cert.failed_condition = names[k];
+        return cert;
+      }
+      all = false;
+    }
+    if (all) continue;
+    std::size_t dim = l;
+    double best = 0;
+    for (std::size_t i = 0; i < l; ++i) {
+      if (active[i] && w[i] > best) {
+        best = w[i];
+        dim = i;
+      }
+    }
+    if (dim == l || best < 1e-12) {
+      cert.budget_exhausted = true;  // cannot decide (touching zero)
+      return cert;
+    }
+    Box b1 = b, b2 = b;
+    b1.hi[dim] = mid[dim];
+    b2.lo[dim] = mid[dim];
+    queue.push_back(std::move(b1));
+    queue.push_back(std::move(b2));
+  }
+  cert.certified = true;
+  return cert;
+}
+
+namespace {
+std::vector<bool> active_dims(const Spec& s) {
+  std::vector<bool> a;
+  for (const auto& p : s.params) a.push_back(p.hi > p.lo);
+  return a;
+}
+}  // namespace
+
+Eigen::MatrixXd ct_closed_loop(const Spec& s, const std::vector<double>& f, const std::vector<double>& t) {
+  const auto n = static_cast<Eigen::Index>(s.n()), r = static_cast<Eigen::Index>(s.r());
+  const PlantAt p = plant_at(s, t);
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(n + r, n + r);
+  for (Eigen::Index i = 0; i + 1 < r; ++i) m(i, i + 1) = 1.0;
+  for (Eigen::Index j = 0; j < r; ++j) m(r - 1, j) = -s.ref_d[static_cast<std::size_t>(r - 1 - j)];
+  m.block(r - 1, r, 1, n) = p.c;
+  m.block(r, r, n, n) = p.a;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (Eigen::Index j = 0; j < n + r; ++j) m(r + i, j) += p.b(i) * f[static_cast<std::size_t>(j)];
+  }
+  return m;
+}
+
+double spectral_radius(const Eigen::MatrixXd& m) { return eigenvalues_balanced(m).cwiseAbs().maxCoeff(); }
+double max_real_part(const Eigen::MatrixXd& m) { return eigenvalues_balanced(m).real().maxCoeff(); }
+
+void zoh_balanced(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double t, Eigen::MatrixXd& ad,
+                  Eigen::MatrixXd& bd) {
+  const Eigen::VectorXd d = balance_scaling(a);
+  const Eigen::MatrixXd ab = d.cwiseInverse().asDiagonal() * a * d.asDiagonal();
+  const Eigen::MatrixXd bb = d.cwiseInverse().asDiagonal() * b;
+  const model::Discrete z = model::zoh(ab, bb, t);
+  ad = d.asDiagonal() * z.ad * d.cwiseInverse().asDiagonal();
+  bd = d.asDiagonal() * z.bd;
+}
+
+namespace {
+struct SdParts {
+  Eigen::MatrixXd ad, bd, phi, gam;
+  model::Compensator comp;
+};
+SdParts sd_parts(const Spec& s, const std::vector<double>& f, const PlantAt& p, double ts) {
+  SdParts o;
+  zoh_balanced(p.a, p.b, ts, o.ad, o.bd);
+  const auto r = static_cast<Eigen::Index>(s.r());
+  Eigen::VectorXd d(r), f1(r);
+  for (Eigen::Index i = 0; i < r; ++i) {
+    d(i) = s.ref_d[static_cast<std::size_t>(i)];
+    f1(i) = f[static_cast<std::size_t>(i)];
+  }
+  o.comp = model::compensator(d, f1);
+  zoh_balanced(o.comp.ac, o.comp.bc, ts, o.phi, o.gam);
+  return o;
+}
+}  // namespace
+
+Eigen::MatrixXd sd_closed_loop(const Spec& s, const std::vector<double>& f, const std::vector<double>& t,
+                               double ts, int delay) {
+  const auto n = static_cast<Eigen::Index>(s.n()), r = static_cast<Eigen::Index>(s.r());
+  const PlantAt p = plant_at(s, t);
+  const SdParts o = sd_parts(s, f, p, ts);
+  Eigen::RowVectorXd f2(n);
+  for (Eigen::Index j = 0; j < n; ++j) f2(j) = f[static_cast<std::size_t>(r + j)];
+  const Eigen::Index dim = n + r + delay;
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dim, dim);
+  if (delay == 0) {
+    m.block(0, 0, n, n) = o.ad + o.bd * f2;
+    m.block(0, n, n, r) = o.bd * o.comp.cc;
+  } else {
+    m.block(0, 0, n, n) = o.ad;
+    m.block(0, n + r, n, 1) = o.bd;
+    m.block(n + r, 0, 1, n) = f2;
+    m.block(n + r, n, 1, r) = o.comp.cc;
+  }
+  m.block(n, 0, r, n) = o.gam * p.c;
+  m.block(n, n, r, r) = o.phi;
+  return m;
+}
+
+SdResult analyze_sampled(const Spec& s, const std::vector<double>& f, double ts, int delay, int grid,
+                         bool refine) {
+  SdResult res;
+  res.rho = -1;
+  auto eval = [&](const std::vector<double>& t) { return spectral_radius(sd_closed_loop(s, f, t, ts, delay)); };
+  auto consider = [&](const std::vector<double>& t) {
+    const double v = eval(t);
+    if (v > res.rho) {
+      res.rho = v;
+      res.worst_t = t;
+    }
+    return v;
+  };
+  for (const auto& t : vertices_t(s)) consider(t);
+  if (grid > 2) {
+    for (const auto& t : grid_points(s, grid)) consider(t);
+  }
+  if (refine) {
+    const auto act = active_dims(s);
+    double step = 0.5 / std::max(grid - 1, 1);
+    std::vector<double> cur = res.worst_t;
+    double curv = res.rho;
+    while (step > 1e-4) {
+      bool improved = false;
+      for (std::size_t i = 0; i < cur.size(); ++i) {
+        if (!act[i]) continue;
+        for (double sgn : {-1.0, 1.0}) {
+          auto t = cur;
+          t[i] = std::clamp(t[i] + sgn * step, 0.0, 1.0);
+          const double v = eval(t);
+          if (v > curv) {
+            curv = v;
+            cur = t;
+            improved = true;
+          }
+        }
+      }
+      if (!improved) step *= 0.5;
+    }
+    if (curv > res.rho) {
+      res.rho = curv;
+      res.worst_t = cur;
+    }
+  }
+  return res;
+}
+
+MinRate min_stable_rate(const Spec& s, const std::vector<double>& f, int delay) {
+  MinRate mr;
+  mr.lo_hz = 10.0;
+  mr.hi_hz = 1e5;
+  auto stable = [&](double hz) { return analyze_sampled(s, f, 1.0 / hz, delay, 5, false).rho < 1.0; };
+  std::vector<double> rates;
+  for (int k = 0; k <= 40; ++k) rates.push_back(mr.lo_hz * std::pow(10.0, k / 10.0));
+  std::vector<bool> st;
+  for (double hz : rates) st.push_back(stable(hz));
+  // lowest index from which everything above is stable
+  int first = static_cast<int>(rates.size());
+  for (int k = static_cast<int>(rates.size()) - 1; k >= 0 && st[static_cast<std::size_t>(k)]; --k) first = k;
+  for (int k = 0; k < first; ++k) {
+    if (st[static_cast<std::size_t>(k)]) mr.monotone = false;
+  }
+  if (first == static_cast<int>(rates.size())) {
+    mr.rate_hz = 0;
+    return mr;
+  }
+  if (first == 0) {
+    mr.rate_hz = rates[0];
+    return mr;
+  }
+  double lo = rates[static_cast<std::size_t>(first - 1)], hi = rates[static_cast<std::size_t>(first)];
+  for (int it = 0; it < 30 && hi / lo > 1.0005; ++it) {
+    const double m = std::sqrt(lo * hi);
+    if (stable(m)) hi = m; else lo = m;
+  }
+  mr.rate_hz = hi;
+  return mr;
+}
+
+CtResult analyze_continuous(const Spec& s, const std::vector<double>& f, long max_boxes) {
+  CtResult res;
+  const Poly p = closed_loop_poly(s, f);
+  std::vector<std::string> names;
+  const std::size_t l = s.l();
+  auto conds = lienard_chipart(p, MPoly(l), MPoly::constant(l, 1.0), &names);
+  res.cert = prove_positive(conds, names, active_dims(s), max_boxes);
+  res.max_real_part_grid = -std::numeric_limits<double>::infinity();
+  auto pts = vertices_t(s);
+  for (const auto& t : grid_points(s, 9)) pts.push_back(t);
+  for (const auto& t : pts) {
+    const double v = max_real_part(ct_closed_loop(s, f, t));
+    if (v > res.max_real_part_grid) {
+      res.max_real_part_grid = v;
+      res.worst_grid_q = s.to_q(t);
+    }
+  }
+  if (!res.cert.counter_t.empty()) {
+    res.counter_q = s.to_q(res.cert.counter_t);
+    const auto ev = eigenvalues_balanced(ct_closed_loop(s, f, res.cert.counter_t));
+    Eigen::Index k = 0;
+    ev.real().maxCoeff(&k);
+    res.counter_root = ev(k);
+  }
+  return res;
+}
+
+// ---- chain ------------------------------------------------------------------------------------
+namespace {
+int degree_of(const Poly& col) {
+  const int N = static_cast<int>(col.size()) - 1;
+  for (int i = 0; i <= N; ++i) {
+    if (!col[static_cast<std::size_t>(i)].is_zero()) return N - i;
+  }
+  return -1;
+}
+}  // namespace
+
+Chain find_chain(const Spec& s) {
+  const auto cols = a_star_star(s);
+  const std::size_t N = s.n() + s.r();
+  Chain c;
+  c.gain.assign(N, -1);
+  c.sign.assign(N, 0);
+  const auto act = active_dims(s);
+  for (std::size_t j = 0; j < N; ++j) {
+    const Poly& col = cols[j + 1];
+    const int deg = degree_of(col);
+    if (deg < 0 || deg >= static_cast<int>(N)) {
+      throw SpecError("plant", "gain " + std::to_string(j + 1) + " does not enter the closed-loop polynomial");
+    }
+    if (c.gain[static_cast<std::size_t>(deg)] != -1) {
+      throw SpecError("plant", "no positive up-augmentation chain with a signed-permutation T: two gains give degree " +
+                                   std::to_string(deg));
+    }
+    const MPoly& lead = col[N - static_cast<std::size_t>(deg)];
+    int sign = 0;
+    if (prove_positive({lead}, {"lead"}, act, 20000).certified) sign = 1;
+    else if (prove_positive({-lead}, {"lead"}, act, 20000).certified) sign = -1;
+    if (sign == 0) {
+      throw SpecError("plant", "leading coefficient of gain " + std::to_string(j + 1) +
+                                   "'s column is not sign-definite over the box");
+    }
+    c.gain[static_cast<std::size_t>(deg)] = static_cast<int>(j);
+    c.sign[static_cast<std::size_t>(deg)] = sign;
+  }
+  return c;
+}
+
+std::vector<double> gains_from_eps(const Chain& c, const std::vector<double>& eps) {
+  const std::size_t N = c.gain.size();
+  std::vector<double> f(N);
+  for (std::size_t k = 0; k < N; ++k) {
+    const double ek = k == 0 ? 1.0 : eps[k - 1];
+    f[static_cast<std::size_t>(c.gain[k])] = c.sign[k] * ek / eps[N - 1];
+  }
+  return f;
+}
+
+std::vector<double> eps_from_gains(const Chain& c, const std::vector<double>& f) {
+  const std::size_t N = c.gain.size();
+  std::vector<double> eps(N);
+  const double g0 = f[static_cast<std::size_t>(c.gain[0])] * c.sign[0];  // = 1 / eps_N
+  eps[N - 1] = 1.0 / g0;
+  for (std::size_t k = 1; k < N; ++k) eps[k - 1] = f[static_cast<std::size_t>(c.gain[k])] * c.sign[k] * eps[N - 1];
+  return eps;
+}
+
+std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const std::vector<double>& eps) {
+  const auto cols = a_star_star(s);
+  const std::size_t N = s.n() + s.r(), l = s.l();
+  auto g = [&](std::size_t k) -> Poly {  // sign-adjusted column of degree k, full length
+    if (k == N) return cols[0];
+    Poly p = cols[static_cast<std::size_t>(c.gain[k]) + 1];
+    if (c.sign[k] < 0) {
+      for (auto& x : p) x = -x;
+    }
+    return p;
+  };
+  auto truncate = [&](const Poly& p, std::size_t k) {  // coefficients of s^k..s^0
+    return Poly(p.end() - static_cast<long>(k + 1), p.end());
+  };
+  const auto pts = [&] {
+    auto v = vertices_t(s);
+    for (const auto& t : grid_points(s, 4)) v.push_back(t);
+    return v;
+  }();
+  const auto act = active_dims(s);
+  std::vector<StepInterval> out;
+  Poly prev = g(0);
+  for (std::size_t k = 1; k <= N; ++k) {
+    const Poly gk = g(k);
+    const Poly pk_prev = truncate(prev, k);
+    const Poly gk_t = truncate(gk, k);
+    auto robust_grid = [&](double e) {
+      for (const auto& t : pts) {
+        std::vector<double> cf(k + 1);
+        for (std::size_t i = 0; i <= k; ++i) cf[i] = pk_prev[i].eval_mid(t) + e * gk_t[i].eval_mid(t);
+        if (!(cf[0] > 0) || poly_max_real_root(cf) >= 0) return false;
+      }
+      return true;
+    };
+    const auto tn = s.nominal_t();
+    const double lead_prev = std::abs(pk_prev[1].eval_mid(tn));
+    const double lead_g = std::abs(gk_t[0].eval_mid(tn));
+    const double eref = lead_prev / lead_g;
+    StepInterval si;
+    si.step = static_cast<int>(k);
+    double last_ok = 0, first_bad = 0;
+    bool seen_ok = false;
+    for (int j = -40; j <= 24; ++j) {
+      const double e = eref * std::pow(10.0, j / 4.0);
+      if (robust_grid(e)) {
+        seen_ok = true;
+        last_ok = e;
+      } else if (seen_ok) {
+        first_bad = e;
+        break;
+      }
+    }
+    if (!seen_ok) {
+      si.sup_grid = 0;
+    } else if (first_bad == 0) {
+      si.sup_grid = std::numeric_limits<double>::infinity();
+    } else {
+      double lo = last_ok, hi = first_bad;
+      for (int it = 0; it < 40 && hi / lo > 1 + 1e-6; ++it) {
+        const double m = std::sqrt(lo * hi);
+        if (robust_grid(m)) lo = m; else hi = m;
+      }
+      si.sup_grid = lo;
+    }
+    // certify [a, b] with eps as an extra variable
+    if (seen_ok) {
+      double b = std::isfinite(si.sup_grid) ? si.sup_grid * 0.95 : last_ok;
+      for (int attempt = 0; attempt < 6 && !si.certified; ++attempt) {
+        const double a = b / 10.0;
+        const MPoly ev = MPoly::affine_var(l + 1, l, a, b - a);
+        Poly pe(k + 1);
+        for (std::size_t i = 0; i <= k; ++i) {
+          MPoly x = MPoly(l + 1) + pk_prev[i] * MPoly::constant(l + 1, 1.0);
+          MPoly y = gk_t[i] * MPoly::constant(l + 1, 1.0);
+          pe[i] = x + y * ev;
+        }
+        std::vector<std::string> names;
+        auto conds = lienard_chipart(pe, MPoly(l + 1), MPoly::constant(l + 1, 1.0), &names);
+        conds.push_back(pe[0]);
+        names.push_back("a0");
+        auto act2 = act;
+        act2.push_back(true);
+        const Certificate ce = prove_positive(conds, names, act2, 40000);
+        si.boxes += ce.boxes;
+        if (ce.certified) {
+          si.certified = true;
+          si.cert_lo = a;
+          si.cert_hi = b;
+        } else {
+          b *= 0.7;
+        }
+      }
+    }
+    out.push_back(si);
+    // next: p_k with the given eps_k
+    const double ek = eps[k - 1];
+    for (std::size_t i = 0; i <= N; ++i) prev[i] = prev[i] + gk[i].scaled(Interval(ek));
+  }
+  return out;
+}
+
+Solvability check_theorem2(const Spec& s) {
+  Solvability sv;
+  const std::size_t n = s.n(), l = s.l();
+  const auto r = static_cast<Eigen::Index>(s.r());
+  std::vector<std::vector<MPoly>> a = s.a, abc = s.a;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = 0; j < n; ++j) abc[i][j] = abc[i][j] + s.b[i] * s.c[j];
+  }
+  const Poly pa = charpoly_m(a, l), pabc = charpoly_m(abc, l);
+  Poly num(pa.size());
+  for (std::size_t i = 0; i < pa.size(); ++i) num[i] = pa[i] - pabc[i];  // c adj(sI-A) b
+  Eigen::MatrixXd ar = model::reference_matrix(Eigen::Map<const Eigen::VectorXd>(s.ref_d.data(), r));
+  const auto roots = eigenvalues_balanced(ar);
+  auto pts = vertices_t(s);
+  for (const auto& t : grid_points(s, 7)) pts.push_back(t);
+  for (Eigen::Index k = 0; k < roots.size(); ++k) {
+    const std::complex<double> lam = roots(k);
+    if (lam.real() < -1e-12) continue;
+    for (const auto& t : pts) {
+      std::complex<double> v = 0;
+      double mag = 0;
+      for (std::size_t i = 0; i < num.size(); ++i) {
+        const double ci = num[i].eval_mid(t);
+        v = v * lam + ci;
+        mag = mag * std::abs(lam) + std::abs(ci);
+      }
+      if (mag == 0 || std::abs(v) <= 1e-9 * mag) {
+        std::ostringstream os;
+        os << "Theorem 2 violated: the reference-model root " << lam.real() << (lam.imag() >= 0 ? "+" : "")
+           << lam.imag() << "j is a zero of c adj(sI - A) b at q = (";
+        const auto q = s.to_q(t);
+        for (std::size_t i = 0; i < q.size(); ++i) os << (i ? ", " : "") << s.params[i].name << "=" << q[i];
+        os << "): robust tracking of this reference is not solvable";
+        sv.ok = false;
+        sv.message = os.str();
+        return sv;
+      }
+    }
+  }
+  sv.message = "Theorem 2 necessary condition holds (checked on vertices and a 7^l grid)";
+  return sv;
+}
+
+SimResult simulate(const Spec& s, const std::vector<double>& f, const std::vector<double>& t, double ts,
+                   int delay, double duration) {
+  const auto n = static_cast<Eigen::Index>(s.n()), r = static_cast<Eigen::Index>(s.r());
+  const PlantAt p = plant_at(s, t);
+  const Eigen::VectorXd dvec = Eigen::Map<const Eigen::VectorXd>(s.ref_d.data(), r);
+  const Eigen::MatrixXd ar = model::reference_matrix(dvec);
+  // plant + disturbance exosystem, exact ZOH
+  Eigen::MatrixXd ae = Eigen::MatrixXd::Zero(n + r, n + r);
+  ae.topLeftCorner(n, n) = p.a;
+  ae.block(0, n, n, 1) = p.d;  // w = first exosystem state
+  ae.bottomRightCorner(r, r) = ar;
+  Eigen::MatrixXd be = Eigen::MatrixXd::Zero(n + r, 1);
+  be.topRows(n) = p.b;
+  Eigen::MatrixXd ade, bde;
+  zoh_balanced(ae, be, ts, ade, bde);
+  const Eigen::MatrixXd phir = (ar * ts).exp();
+  const SdParts o = sd_parts(s, f, p, ts);
+  // state X = [x(n), xw(r), xr(r), xc(r), up(delay)]
+  const Eigen::Index dim = n + 3 * r + delay;
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dim, dim);
+  Eigen::RowVectorXd urow = Eigen::RowVectorXd::Zero(dim), erow = Eigen::RowVectorXd::Zero(dim);
+  for (Eigen::Index j = 0; j < n; ++j) urow(j) = f[static_cast<std::size_t>(r + j)];
+  urow.segment(n + 2 * r, r) = o.comp.cc;
+  erow.head(n) = p.c;
+  erow(n + r) = -1.0;
+  m.topLeftCorner(n + r, n + r) = ade;
+  if (delay == 0) {
+    m.topRows(n + r) += bde * urow;
+  } else {
+    m.block(0, n + 3 * r, n + r, 1) = bde;
+    m.row(n + 3 * r) = urow;
+  }
+  m.block(n + r, n + r, r, r) = phir;
+  m.block(n + 2 * r, 0, r, dim) = o.gam * erow;
+  m.block(n + 2 * r, n + 2 * r, r, r) += o.phi;
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(dim);
+  for (Eigen::Index i = 0; i < r; ++i) {
+    x(n + i) = s.dist_x0[static_cast<std::size_t>(i)];
+    x(n + r + i) = s.ref_x0[static_cast<std::size_t>(i)];
+  }
+  SimResult sr;
+  sr.peak_xc.assign(static_cast<std::size_t>(r), 0.0);
+  sr.peak_x.assign(static_cast<std::size_t>(n), 0.0);
+  const long steps = std::lround(duration / ts);
+  const long tail_start = std::lround((duration - s.tail_window) / ts);
+  Eigen::VectorXd nx(dim);
+  for (long k = 0; k < steps; ++k) {
+    const double e = erow.dot(x);
+    const double u = urow.dot(x);
+    sr.ise += e * e * ts;
+    sr.peak_e = std::max(sr.peak_e, std::abs(e));
+    if (k >= tail_start) sr.tail_max_e = std::max(sr.tail_max_e, std::abs(e));
+    sr.peak_u = std::max(sr.peak_u, std::abs(u));
+    for (Eigen::Index i = 0; i < r; ++i) sr.peak_xc[static_cast<std::size_t>(i)] = std::max(sr.peak_xc[static_cast<std::size_t>(i)], std::abs(x(n + 2 * r + i)));
+    for (Eigen::Index i = 0; i < n; ++i) sr.peak_x[static_cast<std::size_t>(i)] = std::max(sr.peak_x[static_cast<std::size_t>(i)], std::abs(x(i)));
+    nx.noalias() = m * x;
+    x.swap(nx);
+    if (!std::isfinite(e) || std::abs(e) > 1e6) {
+      sr.ise = sr.tail_max_e = sr.peak_u = std::numeric_limits<double>::infinity();
+      break;
+    }
+  }
+  return sr;
+}
+
+}  // namespace imptrack::design

@@ -1,0 +1,22 @@
+# imptrack-timing: candump timing inspection (issue 5).
+find_package(nlohmann_json 3 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# The library: parsers (pure functions over a string_view, fuzzable), statistics, bus load.
+add_library(imptrack_timing STATIC
+  src/candump.cpp
+  src/dbc.cpp
+  src/histogram.cpp
+  src/busload.cpp
+  src/analyzer.cpp)
+add_library(imptrack::timing ALIAS imptrack_timing)
+target_include_directories(imptrack_timing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(imptrack_timing PUBLIC nlohmann_json::nlohmann_json fmt::fmt)
+target_compile_options(imptrack_timing PRIVATE -Wall -Wextra -Wconversion -Wno-sign-conversion)
+
+add_executable(imptrack-timing main.cpp)
+target_link_libraries(imptrack-timing PRIVATE imptrack::timing CLI11::CLI11)
+target_compile_options(imptrack-timing PRIVATE -Wall -Wextra)
+target_compile_definitions(imptrack-timing PRIVATE
+  IMPTRACK_TIMING_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_timing.py")
