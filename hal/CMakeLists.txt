@@ -1,4 +1,36 @@
+# The hardware abstraction layer.
+#   imptrack::hal            INTERFACE: the seam headers (hal/include: can.hpp, clock.hpp), for
+#                            every target; no OS types.
+#   imptrack::hal_posix      the monotonic clock and absolute-deadline periodic sleep (Linux).
+#   imptrack::hal_socketcan  the SocketCAN backend (Linux): the only code including <linux/can.h>.
+#   imptrack::hal_fake       an in-process fake bus, for unit tests only (host builds).
+# A program selects its CAN backend at build time by linking one of the backend libraries and
+# naming its port type (hal::SocketCanPort or hal::fake::FakeCanPort); generic code is templated
+# on the hal::CanPort concept, so there is no virtual dispatch.
 add_library(imptrack_hal INTERFACE)
 add_library(imptrack::hal ALIAS imptrack_hal)
 target_include_directories(imptrack_hal INTERFACE "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>")
 target_link_libraries(imptrack_hal INTERFACE imptrack::firmware)
+
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  add_library(imptrack_hal_posix STATIC posix/clock.cpp)
+  add_library(imptrack::hal_posix ALIAS imptrack_hal_posix)
+  target_link_libraries(imptrack_hal_posix PUBLIC imptrack::hal)
+  imptrack_firmware_rules(imptrack_hal_posix)
+
+  add_library(imptrack_hal_socketcan STATIC socketcan/socketcan.cpp)
+  add_library(imptrack::hal_socketcan ALIAS imptrack_hal_socketcan)
+  target_include_directories(imptrack_hal_socketcan PUBLIC
+    "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/socketcan/include>")
+  target_link_libraries(imptrack_hal_socketcan PUBLIC imptrack::hal imptrack::hal_posix)
+  imptrack_firmware_rules(imptrack_hal_socketcan)
+endif()
+
+if(NOT CMAKE_CROSSCOMPILING)
+  add_library(imptrack_hal_fake STATIC fake/fake_can.cpp)
+  add_library(imptrack::hal_fake ALIAS imptrack_hal_fake)
+  target_include_directories(imptrack_hal_fake PUBLIC
+    "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/fake/include>")
+  target_link_libraries(imptrack_hal_fake PUBLIC imptrack::hal)
+  target_compile_options(imptrack_hal_fake PRIVATE -Wall -Wextra -Werror -Wconversion)
+endif()

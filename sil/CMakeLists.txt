@@ -1,1 +1,8 @@
+# sil/: the plant and its models, the SIL firmware application, and the vcan machinery (bus/).
 add_subdirectory(model)
+add_subdirectory(plant)
+if(EXISTS "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp")
+  add_subdirectory(fw-sil)
+else()
+  message(WARNING "imptrack-fw-sil not built: the generated parameter header is missing")
+endif()

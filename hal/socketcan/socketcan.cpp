@@ -101,6 +101,7 @@ SocketCanPort& SocketCanPort::operator=(SocketCanPort&& other) noexcept {
     send_retries_ = other.send_retries_;
     send_retry_wait_ns_ = other.send_retry_wait_ns_;
     write_hook_ = other.write_hook_;
+    drop_count_enabled_ = other.drop_count_enabled_;
     std::memcpy(ifname_, other.ifname_, sizeof(ifname_));
     other.fd_ = -1;
   }
@@ -116,6 +117,8 @@ void SocketCanPort::close() noexcept {
 }
 
 Status SocketCanPort::apply_generic_options(const CanConfig& cfg) noexcept {
+  stats_ = CanStats{};
+  drop_count_enabled_ = false;
   const int one = 1;
   // Nanosecond timestamps; fall back to microseconds on kernels without SO_TIMESTAMPNS.
   if (setsockopt(fd_, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof(one)) != 0) {
@@ -124,6 +127,7 @@ Status SocketCanPort::apply_generic_options(const CanConfig& cfg) noexcept {
     }
   }
   if (Status s = set_opt(fd_, SOL_SOCKET, SO_RXQ_OVFL, one, "setsockopt(SO_RXQ_OVFL)"); !s) return s;
+  drop_count_enabled_ = true;
   if (cfg.rcvbuf_bytes > 0) {
     if (Status s = set_opt(fd_, SOL_SOCKET, SO_RCVBUF, cfg.rcvbuf_bytes, "setsockopt(SO_RCVBUF)"); !s) {
       return s;
@@ -141,7 +145,6 @@ Status SocketCanPort::apply_generic_options(const CanConfig& cfg) noexcept {
   }
   send_retries_ = cfg.send_retries;
   send_retry_wait_ns_ = cfg.send_retry_wait_ns;
-  stats_ = CanStats{};
   return Status::success();
 }
 
@@ -182,7 +185,6 @@ Status SocketCanPort::open(const CanConfig& cfg) noexcept {
       canid_t mask = in.mask & CAN_EFF_MASK;
       if (in.extended) id |= CAN_EFF_FLAG;
       if (in.match_extended) mask |= CAN_EFF_FLAG;
-      mask |= CAN_RTR_FLAG & 0u;  // RTR frames are matched like data frames
       if (in.inverted) id |= CAN_INV_FILTER;
       f[i].can_id = id;
       f[i].can_mask = mask;
@@ -331,6 +333,9 @@ Status SocketCanPort::receive_impl(CanFrame& frame, RxInfo& info, std::int64_t d
 
     // Metadata first: the drop counter is worth keeping even for a frame we reject.
     info = RxInfo{};
+    // The kernel attaches SO_RXQ_OVFL only once the counter is non-zero: absent means 0.
+    info.has_drop_count = drop_count_enabled_;
+    info.kernel_drops = stats_.rx_kernel_drops;
     if ((msg.msg_flags & MSG_CTRUNC) == 0) {
       for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
         if (c->cmsg_level != SOL_SOCKET) continue;

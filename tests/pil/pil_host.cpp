@@ -17,7 +17,9 @@
 #include <vector>
 
 #include "imptrack/controller.hpp"
+#include "imptrack/protocol/messages.hpp"
 #include "imptrack/scaling.hpp"
+#include "imptrack/app/axis.hpp"
 #include "imptrack/targets/cycle.hpp"
 #include "imptrack/targets/pil_format.hpp"
 #include "imptrack/targets/target_params.hpp"
@@ -115,21 +117,39 @@ int generate(ih::pil::Scalar scalar, const ih::Scaling<P::kN, P::kR>& sc, std::u
     rec.y = word<Value>(s.y, sc.y);
     rec.y_r = word<Value>(s.y_r, sc.y);
     rec.u_applied = word<Value>(s.u_applied, sc.u);
+    // The same sample as the plant puts it on the bus.
+    namespace pr = ih::protocol;
+    pr::ReferenceMsg ref{};
+    ref.counter = static_cast<std::uint8_t>(k % pr::kCounterModulo);
+    ref.position_ref = pr::ReferenceMsg::kPositionRef.to_raw(s.y_r);
+    ref.enable_request = (k >= 10 && k < 600) || (k >= 650 && k < 800) || k >= 810;
+    pr::SensorMsg sen{};
+    sen.counter = static_cast<std::uint8_t>(k % pr::kCounterModulo);
+    sen.position = pr::SensorMsg::kPosition.to_raw(s.x[0]);
+    sen.velocity = pr::SensorMsg::kVelocity.to_raw(s.x[1]);
+    sen.pressure = pr::SensorMsg::kPressure.to_raw(s.x[2]);
+    pr::encode(ref, rec.reference_frame);
+    pr::encode(sen, rec.sensor_frame);
+    if (k == 700) rec.sensor_frame[3] ^= 0x10;  // one corrupted frame: CRC check must reject it
     write_pod(out, rec);
   }
   return out ? 0 : 1;
 }
 
 template <typename Value, typename Coef>
-int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params, std::istream& in,
-        const ih::pil::PilHeader& h, const char* path) {
+int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
+        const ih::Scaling<P::kN, P::kR>& scaling, std::istream& in, const ih::pil::PilHeader& h,
+        const char* path) {
   using Ctl = ih::Controller<Value, Coef, P::kN, P::kR>;
   using Cycle = ih::targets::Cycle<Ctl>;
+  using Axis = ih::app::Axis<Value, Coef>;
   Ctl c;
-  if (Ctl::create(params, c) != ih::Status::kOk) {
+  Ctl bus;
+  if (Ctl::create(params, c) != ih::Status::kOk || Ctl::create(params, bus) != ih::Status::kOk) {
     std::cerr << "pil_host: parameters rejected\n";
     return 1;
   }
+  Axis axis(bus, Axis::make_gains(scaling), scaling);
   std::ofstream out(path, std::ios::binary);
   write_pod(out, h);
   for (std::uint32_t k = 0; k < h.steps; ++k) {
@@ -146,6 +166,11 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params, std::istr
     const auto o = c.step(x, y, y_r);
     ih::pil::OutputRecord r{};
     Cycle::pack(c, o, r);
+    // The bus path, exactly as bus_cycle() in the image runs it.
+    (void)axis.on_frame(ih::protocol::ReferenceMsg::kId, rec.reference_frame, 8, r.command_frame);
+    if (!axis.on_frame(ih::protocol::SensorMsg::kId, rec.sensor_frame, 8, r.command_frame)) {
+      for (auto& b : r.command_frame) b = 0;
+    }
     write_pod(out, r);
   }
   return out ? 0 : 1;
@@ -178,6 +203,8 @@ int compare(const char* expected_path, const char* actual_path) {
   std::uint32_t saturated = 0;
   std::uint32_t held = 0;
   std::uint32_t enabled = 0;
+  std::uint32_t bus_mismatches = 0;
+  std::uint32_t bus_rejected = 0;
   for (std::uint32_t k = 0; k < he.steps; ++k) {
     ih::pil::OutputRecord re{};
     ih::pil::OutputRecord ra{};
@@ -188,6 +215,18 @@ int compare(const char* expected_path, const char* actual_path) {
     saturated += (re.status & ih::pil::kOutSaturated) ? 1u : 0u;
     held += (re.status & ih::pil::kOutHeld) && (re.status & ih::pil::kOutEnabled) ? 1u : 0u;
     enabled += (re.status & ih::pil::kOutEnabled) ? 1u : 0u;
+    if (std::memcmp(re.command_frame, ra.command_frame, 8) != 0 && bus_mismatches++ < 5) {
+      std::fprintf(stderr, "step %u: COMMAND frame host %02x%02x%02x%02x%02x%02x%02x%02x target "
+                   "%02x%02x%02x%02x%02x%02x%02x%02x\n", k, re.command_frame[0],
+                   re.command_frame[1], re.command_frame[2], re.command_frame[3],
+                   re.command_frame[4], re.command_frame[5], re.command_frame[6],
+                   re.command_frame[7], ra.command_frame[0], ra.command_frame[1],
+                   ra.command_frame[2], ra.command_frame[3], ra.command_frame[4],
+                   ra.command_frame[5], ra.command_frame[6], ra.command_frame[7]);
+    }
+    bool zero = true;
+    for (auto b : re.command_frame) zero = zero && b == 0;
+    bus_rejected += zero ? 1u : 0u;
     if (std::memcmp(&re, &ra, sizeof re) != 0) {
       if (++mismatches <= 5) {
         std::fprintf(stderr,
@@ -199,8 +238,9 @@ int compare(const char* expected_path, const char* actual_path) {
       }
     }
   }
-  std::printf("steps=%u enabled=%u saturated=%u held=%u mismatches=%u\n", he.steps, enabled,
-              saturated, held, mismatches);
+  std::printf("steps=%u enabled=%u saturated=%u held=%u mismatches=%u bus_mismatches=%u "
+              "bus_frames_rejected=%u\n", he.steps, enabled, saturated, held, mismatches,
+              bus_mismatches, bus_rejected);
   if (mismatches != 0) {
     std::printf("RESULT: target output differs from the host build\n");
     return 1;
@@ -232,9 +272,9 @@ int main(int argc, char** argv) {
       return 1;
     }
     if (h.scalar == static_cast<std::uint32_t>(ih::pil::Scalar::kFloat)) {
-      return run(P::kFloat, in, h, argv[3]);
+      return run(P::kFloat, ih::Scaling<P::kN, P::kR>::identity(), in, h, argv[3]);
     }
-    return run(P::kFixed, in, h, argv[3]);
+    return run(P::kFixed, P::kFixedScaling, in, h, argv[3]);
   } else if (cmd == "compare" && argc == 4) {
     return compare(argv[2], argv[3]);
   } else if (cmd == "params") {

@@ -37,6 +37,8 @@ TEST(ClosedLoop, DoubleTracksAsymptoticallyToOneNanometre) {
   ASSERT_EQ((Controller<double, double, 3, 2>::create(paper_params_10khz(), c)), Status::kOk);
   const auto r = model::run_closed_loop(c, paper_spec());
   RecordProperty("max_abs_error_last_10s_m", std::to_string(r.max_abs_error_window));
+  std::printf("double: max |e| over the last 10 s = %.3e m, peak |u| = %.3f V\n",
+              r.max_abs_error_window, r.peak_abs_u);
   EXPECT_LE(r.max_abs_error_window, 1e-9);
   EXPECT_LE(r.peak_abs_u, 10.0);
 }

@@ -7,9 +7,11 @@
 // fixed-point controller (Cortex-M0+), otherwise the float controller (Cortex-M4F).
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "imptrack/controller.hpp"
 #include "imptrack/hal/semihosting.hpp"
+#include "imptrack/app/axis.hpp"
 #include "imptrack/targets/cycle.hpp"
 #include "imptrack/targets/pil_format.hpp"
 #include "imptrack/targets/target_params.hpp"
@@ -35,6 +37,7 @@ using Value = P::FixedValue;
 using Coef = P::FixedCoef;
 constexpr const auto& kParams = P::kFixed;
 constexpr ih::pil::Scalar kScalar = ih::pil::Scalar::kFixed;
+constexpr const auto& kScaling = P::kFixedScaling;
 constexpr std::uint32_t kValueFrac = static_cast<std::uint32_t>(Value::frac_bits);
 constexpr std::uint32_t kCoefFrac = static_cast<std::uint32_t>(Coef::frac_bits);
 #else
@@ -42,6 +45,7 @@ using Value = float;
 using Coef = float;
 constexpr const auto& kParams = P::kFloat;
 constexpr ih::pil::Scalar kScalar = ih::pil::Scalar::kFloat;
+constexpr auto kScaling = ih::Scaling<P::kN, P::kR>::identity();
 constexpr std::uint32_t kValueFrac = 0;
 constexpr std::uint32_t kCoefFrac = 0;
 #endif
@@ -50,8 +54,26 @@ constexpr std::size_t kN = P::kN;
 using Ctl = ih::Controller<Value, Coef, P::kN, P::kR>;
 using Cycle = ih::targets::Cycle<Ctl>;
 using Input = ih::pil::InputRecord<kN>;
+using Axis = ih::app::Axis<Value, Coef>;
+static_assert(std::is_same_v<Axis::Ctrl, Ctl>, "the application axis runs the same controller");
+constexpr Axis::Gains kGains = Axis::make_gains(kScaling);
 
-Ctl g_controller;
+// The bus path's application object is built entirely at compile time (controller parameters
+// validated by a static_assert, gains computed in double by the compiler): no floating-point
+// start-up code, which on the FPU-less target would pull in the soft-double library.
+constexpr Ctl make_bus_controller() {
+  Ctl c;
+  if (Ctl::create(kParams, c) != ih::Status::kOk) return Ctl{};
+  return c;
+}
+constexpr bool bus_params_ok() {
+  Ctl c;
+  return Ctl::create(kParams, c) == ih::Status::kOk;
+}
+static_assert(bus_params_ok(), "controller parameters rejected by Controller::create");
+
+Ctl g_controller;                                                  // record path (run-time create)
+constinit Axis g_axis{make_bus_controller(), kGains, kScaling};  // bus path: the application
 Input g_input;
 ih::pil::OutputRecord g_output;
 ih::targets::SemihostingPort<kN> g_port;
@@ -84,6 +106,23 @@ __attribute__((noipa)) void control_cycle(Ctl& c, const Input& in, ih::pil::Outp
   IMPTRACK_PIL_LABEL(imptrack_pil_cycle_end);
 }
 
+// The full cycle on the bus path, through the firmware application (imptrack/app/axis.hpp):
+// REFERENCE(k) decode + CRC check, SENSOR(k) decode + CRC check, conversion to controller units,
+// enable request, step, COMMAND(k) conversion + encode + CRC. A rejected frame yields no command
+// (recorded as an all-zero frame).
+__attribute__((noipa)) void bus_cycle(Axis& axis, const Input& in, ih::pil::OutputRecord& out) {
+  (void)axis.on_frame(ih::protocol::ReferenceMsg::kId, in.reference_frame, 8, out.command_frame);
+  if (!axis.on_frame(ih::protocol::SensorMsg::kId, in.sensor_frame, 8, out.command_frame)) {
+    for (auto& b : out.command_frame) b = 0;
+  }
+}
+
+// Cost of one CRC-8 over a frame (data ID + 7 bytes), measured once at start-up by the trace
+// counter: decode x2 + encode x1 per bus cycle.
+__attribute__((noipa)) std::uint8_t crc_probe(const std::uint8_t (&frame)[8]) {
+  return ih::protocol::frame_crc(ih::protocol::SensorMsg::kDataId, frame);
+}
+
 // Stack high-water mark of one cycle: paint below the current stack pointer, run the cycle,
 // find the deepest overwritten word. Volatile accesses keep the compiler from calling memset.
 extern "C" std::uint32_t __stack_limit__[];
@@ -97,6 +136,7 @@ std::uint32_t measured_cycle(std::uint32_t& max_depth) {
   if (lo < __stack_limit__) lo = __stack_limit__;
   for (volatile std::uint32_t* p = lo; p < sp; ++p) *p = kPaint;
   control_cycle(g_controller, g_input, g_output);
+  bus_cycle(g_axis, g_input, g_output);
   volatile std::uint32_t* p = lo;
   while (p < sp && *p == kPaint) ++p;
   const auto depth = static_cast<std::uint32_t>(reinterpret_cast<std::uintptr_t>(sp) -
@@ -127,6 +167,8 @@ int main() {
   if (Ctl::create(kParams, g_controller) != ih::Status::kOk) fail("parameters rejected");
 
   std::uint32_t max_depth = 0;
+  const std::uint8_t probe_frame[8] = {0, 1, 2, 3, 4, 5, 6, 7};
+  if (crc_probe(probe_frame) == crc_probe(probe_frame) + 1) fail("crc");
   for (std::uint32_t k = 0; k < h.steps; ++k) {
     if (!g_port.receive(g_input)) fail("short input file");
     (void)measured_cycle(max_depth);

@@ -408,7 +408,12 @@ namespace {
 int degree_of(const Poly& col) {
   const int N = static_cast<int>(col.size()) - 1;
   for (int i = 0; i <= N; ++i) {
-    if (!col[static_cast<std::size_t>(i)].is_zero()) return N - i;
+    // a coefficient whose every term encloses 0 is structurally zero (cancellation residue)
+    bool zero = true;
+    for (const auto& [e, c] : col[static_cast<std::size_t>(i)].terms()) {
+      if (!boost::numeric::zero_in(c)) zero = false;
+    }
+    if (!zero) return N - i;
   }
   return -1;
 }
@@ -546,14 +551,14 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
         names.push_back("a0");
         auto act2 = act;
         act2.push_back(true);
-        const Certificate ce = prove_positive(conds, names, act2, 40000);
+        const Certificate ce = prove_positive(conds, names, act2, 3000);
         si.boxes += ce.boxes;
         if (ce.certified) {
           si.certified = true;
           si.cert_lo = a;
           si.cert_hi = b;
         } else {
-          b *= 0.7;
+          b *= 0.5;
         }
       }
     }

@@ -107,10 +107,6 @@ void keep_largest(std::vector<GapRecord>& v, const GapRecord& r, std::size_t max
 double us(double ns) { return ns / 1000.0; }
 double ts_s(std::int64_t ns) { return static_cast<double>(ns) / 1e9; }
 
-double mid(std::int64_t lo, std::int64_t w) {
-  return w == 1 ? static_cast<double>(lo) : static_cast<double>(lo) + static_cast<double>(w) / 2.0;
-}
-
 }  // namespace
 
 Analyzer::Analyzer(AnalyzerConfig cfg) : cfg_(std::move(cfg)), pairing_(std::make_unique<Pairing>()) {
@@ -240,8 +236,11 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
   if (key == cfg_.sensor_key) {
     ++p.sensors;
     auto& slot = p.slots[p.sensor.value(f) & (p.modulus - 1)];
-    if (slot.valid && !slot.answered) ++p.overwritten;
-    slot = {f.timestamp_ns, p.sensors, true, false};
+    // An unanswered sensor frame from an earlier counter wrap is overwritten: count it. A repeat
+    // within the same wrap (a duplicate) inherits the slot instead.
+    const bool same_wrap = slot.valid && p.sensors - slot.index < std::max(1u, p.modulus / 2);
+    if (slot.valid && !slot.answered && !same_wrap) ++p.overwritten;
+    slot = {f.timestamp_ns, p.sensors, true, same_wrap && slot.answered};
   } else if (key == cfg_.command_key) {
     ++p.commands;
     auto& slot = p.slots[p.command.value(f) & (p.modulus - 1)];
@@ -289,7 +288,8 @@ nlohmann::json Analyzer::report() const {
   r["duration_s"] = duration_s;
   r["percentile_method"] =
       "log-linear histogram: exact below 2048 ns, else 1024 buckets per power of two; "
-      "nearest-rank, bucket midpoint, error <= max(1 ns, value/2048)";
+      "nearest-rank, reported as the mean of the samples in the bucket: error < max(1 ns, value/1024), "
+      "exact when the bucket holds one distinct value (always for microsecond timestamps below 1.048 ms)";
 
   std::vector<const IdState*> sorted;
   for (const auto& [k, v] : ids_) sorted.push_back(v.get());
@@ -335,8 +335,19 @@ nlohmann::json Analyzer::report() const {
       nominal_ns = it->second * 1000.0;
       source = "given";
     } else if (h.count() > 0) {
-      nominal_ns = h.quantile(0.5);
-      source = "inferred_median";
+      // The mean of the regular periods (within 0.5..1.5 x the median): robust to gaps and
+      // duplicates like the median, but not biased by asymmetric jitter patterns.
+      const double med = h.quantile(0.5);
+      double sum = 0.0;
+      std::uint64_t n = 0;
+      h.for_each([&](std::int64_t, std::int64_t, std::uint64_t c, double v) {
+        if (v > 0.5 * med && v <= 1.5 * med) {
+          sum += v * static_cast<double>(c);
+          n += c;
+        }
+      });
+      nominal_ns = n ? sum / static_cast<double>(n) : med;
+      source = "inferred";
     }
     std::uint64_t gaps = 0, missed = 0;
     json jit;
@@ -347,8 +358,7 @@ nlohmann::json Analyzer::report() const {
       double sum = 0, sum2 = 0, max_abs = 0;
       std::uint64_t n = 0;
       std::vector<std::pair<double, std::uint64_t>> devs;
-      h.for_each([&](std::int64_t lo, std::int64_t w, std::uint64_t c) {
-        double v = mid(lo, w);
+      h.for_each([&](std::int64_t, std::int64_t, std::uint64_t c, double v) {
         v = std::clamp(v, static_cast<double>(h.min()), static_cast<double>(h.max()));
         if (v > limit) {
           gaps += c;
@@ -418,7 +428,7 @@ nlohmann::json Analyzer::report() const {
     ids[key] = j;
 
     json hb = json::array();
-    h.for_each([&](std::int64_t lo, std::int64_t w, std::uint64_t c) {
+    h.for_each([&](std::int64_t lo, std::int64_t w, std::uint64_t c, double) {
       hb.push_back({us(static_cast<double>(lo)), us(static_cast<double>(w)), c});
     });
     hist_period[key] = hb;
@@ -488,7 +498,7 @@ nlohmann::json Analyzer::report() const {
   r["bus_load"] = bl;
 
   json hl = json::array();
-  p.hist.for_each([&](std::int64_t lo, std::int64_t w, std::uint64_t c) {
+  p.hist.for_each([&](std::int64_t lo, std::int64_t w, std::uint64_t c, double) {
     hl.push_back({us(static_cast<double>(lo)), us(static_cast<double>(w)), c});
   });
   r["histograms"] = {{"format", "[lower_us, width_us, count] per non-empty bucket"}, {"period_us", hist_period}, {"latency_us", hl}};

@@ -1,14 +1,28 @@
 #include "imptrack/timing/busload.hpp"
 
+#include <array>
+
 namespace imptrack::timing {
 namespace {
 
-void push_bits(std::vector<std::uint8_t>& v, std::uint32_t value, int n) {
+// Fixed-capacity bit buffer: no allocation per frame (the longest stream, a 64-byte extended FD
+// frame, has 33 + 5 + 512 bits).
+struct Bits {
+  std::array<std::uint8_t, 640> b{};
+  std::size_t n = 0;
+  void push_back(std::uint8_t v) { b[n++] = v; }
+  [[nodiscard]] std::size_t size() const { return n; }
+  std::uint8_t operator[](std::size_t i) const { return b[i]; }
+};
+
+template <class V>
+void push_bits(V& v, std::uint32_t value, int n) {
   for (int i = n - 1; i >= 0; --i) v.push_back(static_cast<std::uint8_t>((value >> i) & 1u));
 }
 
 // SOF + identifier part of both classic and FD frames (up to, not including, RTR/RRS).
-void push_header(std::vector<std::uint8_t>& v, const Frame& f) {
+template <class V>
+void push_header(V& v, const Frame& f) {
   v.push_back(0);  // SOF
   if (f.extended) {
     push_bits(v, f.id >> 18, 11);  // base ID
@@ -24,9 +38,21 @@ unsigned data_bytes(const Frame& f) { return f.remote ? 0u : f.len; }
 
 }  // namespace
 
-std::vector<std::uint8_t> classic_stuffable_bits(const Frame& f) {
-  std::vector<std::uint8_t> v;
-  v.reserve(160);
+namespace {
+
+template <class V>
+std::uint16_t crc15(const V& bits, std::size_t n) {
+  std::uint16_t crc = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool next = ((crc >> 14) & 1u) ^ (bits[i] & 1u);
+    crc = static_cast<std::uint16_t>((crc << 1) & 0x7FFF);
+    if (next) crc ^= 0x4599;
+  }
+  return crc;
+}
+
+template <class V>
+void fill_classic(V& v, const Frame& f) {
   push_header(v, f);
   v.push_back(f.remote ? 1 : 0);  // RTR
   if (f.extended) {
@@ -38,25 +64,16 @@ std::vector<std::uint8_t> classic_stuffable_bits(const Frame& f) {
   }
   push_bits(v, f.dlc, 4);
   for (unsigned i = 0; i < data_bytes(f); ++i) push_bits(v, f.data[i], 8);
-  push_bits(v, can_crc15(v), 15);
-  return v;
+  push_bits(v, crc15(v, v.size()), 15);
 }
 
-std::uint16_t can_crc15(const std::vector<std::uint8_t>& bits) {
-  std::uint16_t crc = 0;
-  for (std::uint8_t b : bits) {
-    const bool next = ((crc >> 14) & 1u) ^ (b & 1u);
-    crc = static_cast<std::uint16_t>((crc << 1) & 0x7FFF);
-    if (next) crc ^= 0x4599;
-  }
-  return crc;
-}
-
-unsigned count_stuff_bits(const std::vector<std::uint8_t>& bits, bool stuff_after_last) {
+template <class V>
+unsigned stuff_count(const V& bits, bool stuff_after_last) {
   unsigned stuff = 0;
   int prev = -1;
   int run = 0;
-  for (std::size_t i = 0; i < bits.size(); ++i) {
+  const std::size_t n = bits.size();
+  for (std::size_t i = 0; i < n; ++i) {
     const int b = bits[i];
     if (b == prev) {
       ++run;
@@ -65,13 +82,28 @@ unsigned count_stuff_bits(const std::vector<std::uint8_t>& bits, bool stuff_afte
       run = 1;
     }
     if (run == 5) {
-      if (i + 1 == bits.size() && !stuff_after_last) break;
+      if (i + 1 == n && !stuff_after_last) break;
       ++stuff;
       prev = 1 - b;  // the stuff bit starts the next run
       run = 1;
     }
   }
   return stuff;
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> classic_stuffable_bits(const Frame& f) {
+  std::vector<std::uint8_t> v;
+  v.reserve(160);
+  fill_classic(v, f);
+  return v;
+}
+
+std::uint16_t can_crc15(const std::vector<std::uint8_t>& bits) { return crc15(bits, bits.size()); }
+
+unsigned count_stuff_bits(const std::vector<std::uint8_t>& bits, bool stuff_after_last) {
+  return stuff_count(bits, stuff_after_last);
 }
 
 unsigned classic_worst_case_bits(unsigned bytes, bool extended) {
@@ -83,7 +115,7 @@ namespace {
 
 // CAN FD: dynamic-stuffed region (SOF .. data) and the split point after BRS.
 struct FdLayout {
-  std::vector<std::uint8_t> bits;
+  Bits bits;
   unsigned arb_len = 0;  // SOF .. BRS inclusive
 };
 
@@ -115,8 +147,9 @@ constexpr unsigned kFdArbTail = 12;  // ACK, ACK delimiter, EOF 7, IFS 3
 FrameBits exact_frame_bits(const Frame& f) {
   FrameBits r;
   if (!f.fd) {
-    auto bits = classic_stuffable_bits(f);
-    r.stuff = count_stuff_bits(bits, true);
+    Bits bits;
+    fill_classic(bits, f);
+    r.stuff = stuff_count(bits, true);
     r.arbitration = static_cast<unsigned>(bits.size()) + r.stuff + 13u;
     return r;
   }

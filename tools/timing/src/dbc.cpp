@@ -237,6 +237,7 @@ Dbc parse_dbc(std::string_view text) {
   // terminating ';' outside quotes.
   bool in_skip = false;
   bool in_quote = false;
+  bool in_ns = false;
   auto scan_skip = [&](std::string_view l) {
     for (char c : l) {
       if (c == '"') in_quote = !in_quote;
@@ -255,7 +256,18 @@ Dbc parse_dbc(std::string_view text) {
     Lexer lx{line};
     lx.ws();
     if (lx.i >= line.size()) continue;
+    const bool indented = lx.i > 0;
     std::string_view kw = lx.ident();
+    if (in_ns) {  // "NS_ :" is followed by indented lines naming one keyword each
+      if (indented && !kw.empty() && lx.at_end()) continue;
+      in_ns = false;
+    }
+    if (kw == "NS_") {
+      in_ns = true;
+      ++db.skipped["NS_"];
+      current = kNone;
+      continue;
+    }
     if (kw == "BO_") {
       std::string err;
       current = kNone;

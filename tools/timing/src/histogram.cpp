@@ -42,25 +42,27 @@ void LogHistogram::add(std::int64_t v, std::uint64_t n) {
   auto& blk = blocks_[static_cast<std::size_t>(b)];
   if (!blk) {
     const int sz = block_size(b);
-    blk = std::make_unique<std::uint64_t[]>(static_cast<std::size_t>(sz));
-    std::fill_n(blk.get(), sz, std::uint64_t{0});
+    blk = std::make_unique<Bucket[]>(static_cast<std::size_t>(sz));
   }
-  blk[static_cast<std::size_t>(i)] += n;
+  std::int64_t lo = 0, w = 0;
+  bucket_range(b, i, lo, w);
+  blk[static_cast<std::size_t>(i)].n += n;
+  blk[static_cast<std::size_t>(i)].offset_sum += static_cast<std::uint64_t>(v - lo) * n;
   count_ += n;
   min_ = std::min(min_, v);
   max_ = std::max(max_, v);
 }
 
-void LogHistogram::for_each(const std::function<void(std::int64_t, std::int64_t, std::uint64_t)>& f) const {
+void LogHistogram::for_each(const std::function<void(std::int64_t, std::int64_t, std::uint64_t, double)>& f) const {
   for (std::size_t b = 0; b < blocks_.size(); ++b) {
     if (!blocks_[b]) continue;
     const int sz = block_size(static_cast<int>(b));
     for (int i = 0; i < sz; ++i) {
-      const std::uint64_t n = blocks_[b][static_cast<std::size_t>(i)];
-      if (!n) continue;
+      const Bucket& k = blocks_[b][static_cast<std::size_t>(i)];
+      if (!k.n) continue;
       std::int64_t lo = 0, w = 0;
       bucket_range(static_cast<int>(b), i, lo, w);
-      f(lo, w, n);
+      f(lo, w, k.n, static_cast<double>(lo) + static_cast<double>(k.offset_sum) / static_cast<double>(k.n));
     }
   }
 }
@@ -78,11 +80,12 @@ double LogHistogram::quantile(double q) const {
     if (!blocks_[b]) continue;
     const int sz = block_size(static_cast<int>(b));
     for (int i = 0; i < sz; ++i) {
-      seen += blocks_[b][static_cast<std::size_t>(i)];
-      if (seen >= rank) {
+      const Bucket& k = blocks_[b][static_cast<std::size_t>(i)];
+      seen += k.n;
+      if (k.n && seen >= rank) {
         std::int64_t lo = 0, w = 0;
         bucket_range(static_cast<int>(b), i, lo, w);
-        result = w == 1 ? static_cast<double>(lo) : static_cast<double>(lo) + static_cast<double>(w) / 2.0;
+        result = static_cast<double>(lo) + static_cast<double>(k.offset_sum) / static_cast<double>(k.n);
         found = true;
         break;
       }
@@ -93,9 +96,8 @@ double LogHistogram::quantile(double q) const {
 
 std::uint64_t LogHistogram::count_above(double threshold) const {
   std::uint64_t n = 0;
-  for_each([&](std::int64_t lo, std::int64_t w, std::uint64_t c) {
-    const double mid = w == 1 ? static_cast<double>(lo) : static_cast<double>(lo) + static_cast<double>(w) / 2.0;
-    if (mid > threshold) n += c;
+  for_each([&](std::int64_t, std::int64_t, std::uint64_t c, double mean) {
+    if (mean > threshold) n += c;
   });
   return n;
 }

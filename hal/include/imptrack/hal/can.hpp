@@ -117,7 +117,9 @@ struct RxInfo {
   std::int64_t timestamp_ns = 0;
   bool has_timestamp = false;
   // Kernel drop counter of this socket (SO_RXQ_OVFL): frames dropped because the receive queue
-  // was full, cumulative since open. has_drop_count is false if no value came with the frame.
+  // was full, cumulative since open, as it stood when this frame was queued (so the frames
+  // already queued when a drop happens still carry the older value). has_drop_count is false
+  // if the counter is not available (option refused).
   std::uint32_t kernel_drops = 0;
   bool has_drop_count = false;
 };

@@ -73,6 +73,7 @@ class SocketCanPort {
   unsigned send_retries_ = 0;
   std::int64_t send_retry_wait_ns_ = 0;
   WriteFn write_hook_ = nullptr;
+  bool drop_count_enabled_ = false;
   char ifname_[16] = {};
 };
 

@@ -4,9 +4,13 @@
 // (1 ns buckets); above, each power of two [2^k, 2^(k+1)) is split into 1024 equal buckets, so a
 // bucket is at most 1/1024 of its values wide. Percentiles are reported as the bucket midpoint,
 // clamped to the exact observed min/max: the error is at most half a bucket, i.e. <= 1 ns below
-// 2048 ns and <= value/2048 (0.049 %) above; at 1 ms that is +-256 ns. Storage is allocated per
-// power of two on first use (8 KiB each, at most 54 of them), so a typical period or latency
-// distribution costs 8-32 KiB regardless of the number of samples.
+// 2048 ns and < value/1024 (0.1 %) above. Each bucket also keeps the sum of its samples, and a
+// percentile is reported as the mean of the samples in its bucket (clamped to the exact observed
+// min/max): the error is below one bucket width (< 1 ns below 2048 ns, < value/1024 above; at
+// 1 ms < 512 ns) and zero whenever the bucket holds a single distinct value, which is always
+// the case for microsecond candump timestamps below 1.048 ms (buckets narrower than 1 us).
+// Storage is allocated per power of two on first use (16 KiB each, at most 54), so a typical
+// period or latency distribution costs 16-64 KiB regardless of the number of samples.
 #pragma once
 
 #include <cmath>
@@ -30,16 +34,21 @@ class LogHistogram {
   // Nearest-rank percentile, q in [0, 1]: the value of the ceil(q*N)-th smallest sample,
   // within the resolution stated above. 0 when empty.
   [[nodiscard]] double quantile(double q) const;
-  // Visits non-empty buckets in increasing order: lower bound (inclusive), width, count.
-  void for_each(const std::function<void(std::int64_t lo, std::int64_t width, std::uint64_t n)>& f) const;
-  // Samples strictly above `threshold` (bucket midpoint decides for the straddling bucket).
+  // Visits non-empty buckets in increasing order: lower bound (inclusive), width, count, and the
+  // mean of the samples in the bucket.
+  void for_each(const std::function<void(std::int64_t lo, std::int64_t width, std::uint64_t n, double mean)>& f) const;
+  // Samples strictly above `threshold` (the bucket mean decides for the straddling bucket).
   [[nodiscard]] std::uint64_t count_above(double threshold) const;
 
   static void bucket_of(std::int64_t v, int& block, int& index);
   static void bucket_range(int block, int index, std::int64_t& lo, std::int64_t& width);
 
  private:
-  std::vector<std::unique_ptr<std::uint64_t[]>> blocks_;
+  struct Bucket {
+    std::uint64_t n = 0;
+    std::uint64_t offset_sum = 0;  // sum of (sample - bucket lower bound)
+  };
+  std::vector<std::unique_ptr<Bucket[]>> blocks_;
   std::uint64_t count_ = 0;
   std::int64_t min_ = std::numeric_limits<std::int64_t>::max();
   std::int64_t max_ = std::numeric_limits<std::int64_t>::min();

@@ -1,8 +1,8 @@
 // File format of the processor-in-the-loop (PIL) run, shared by the MCU image and the host tool.
 // Little-endian 32-bit words on both sides (x86-64 and Arm), written and read with memcpy.
 //
-//   input  file: PilHeader, then `steps` InputRecord<N>
-//   output file: PilHeader (copied from the input), then `steps` OutputRecord
+//   input  file: PilHeader, then `steps` InputRecord<N>  (4 (N + 4) + 16 bytes each)
+//   output file: PilHeader (copied from the input), then `steps` OutputRecord (24 bytes each)
 //
 // Signal words hold the IEEE-754 single-precision bits (float builds) or the int32 raw value of
 // Fixed<QV> in the build's scaled units (fixed-point builds).
@@ -14,7 +14,7 @@
 namespace imptrack::pil {
 
 inline constexpr std::uint32_t kMagic = 0x4C495049u;  // "IPIL"
-inline constexpr std::uint32_t kVersion = 1;
+inline constexpr std::uint32_t kVersion = 2;
 
 enum class Scalar : std::uint32_t { kFloat = 1, kFixed = 2 };
 
@@ -42,6 +42,10 @@ struct InputRecord {
   std::uint32_t y;
   std::uint32_t y_r;
   std::uint32_t u_applied;
+  // The same cycle as CAN frames (bus path, see bus_cycle.hpp): REFERENCE(k) and SENSOR(k) as
+  // the plant sends them (CRC-8 and alive counter included).
+  std::uint8_t reference_frame[8];
+  std::uint8_t sensor_frame[8];
 };
 
 inline constexpr std::uint32_t kOutSaturated = 1u << 0;
@@ -53,7 +57,8 @@ struct OutputRecord {
   std::uint32_t v;
   std::uint32_t status;  // kOut* bits
   std::uint32_t xc0;     // internal-model state x_c[0] after the step (catches state drift early)
+  std::uint8_t command_frame[8];  // bus path: the encoded COMMAND(k) frame
 };
-static_assert(sizeof(OutputRecord) == 16);
+static_assert(sizeof(OutputRecord) == 24);
 
 }  // namespace imptrack::pil

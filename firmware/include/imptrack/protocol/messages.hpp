@@ -1,0 +1,216 @@
+// The bus protocol's one codec, used by the firmware and the plant alike. The authoritative
+// description is firmware/protocol/imptrack.dbc; tests/unit/test_protocol.cpp checks that every
+// signal here has the DBC's start bit, length, sign and factor.
+//
+// Every frame is classic CAN with 8 data bytes. Byte 0 is the E2E CRC-8 (SAE J1850) over the
+// message's data ID (two bytes, little-endian, not transmitted) followed by bytes 1..7; bits
+// 8..11 are a 4-bit alive counter. Messages are kept in raw (integer) units; `Signal` converts
+// to and from physical units with rounding and clamping to the field's range.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "imptrack/protocol/bits.hpp"
+#include "imptrack/protocol/crc8.hpp"
+
+namespace imptrack::protocol {
+
+inline constexpr std::size_t kFrameLen = 8;
+using Payload = std::uint8_t[kFrameLen];
+
+// A signed signal: raw * factor = physical value.
+struct Signal {
+  unsigned start;
+  unsigned len;
+  double factor;
+
+  [[nodiscard]] constexpr std::int32_t to_raw(double physical) const noexcept {
+    if (physical != physical) return 0;  // NaN: the sender's plausibility check reports it
+    const double scaled = physical / factor;
+    const double lim = static_cast<double>(signed_max(len)) + 1.0;
+    if (scaled >= lim) return static_cast<std::int32_t>(signed_max(len));
+    if (scaled <= -lim) return static_cast<std::int32_t>(signed_min(len));
+    auto t = static_cast<std::int64_t>(scaled);
+    const double rest = scaled - static_cast<double>(t);
+    if (rest >= 0.5) ++t;
+    if (rest <= -0.5) --t;
+    return static_cast<std::int32_t>(clamp_signed(t, len));
+  }
+  [[nodiscard]] constexpr double to_physical(std::int32_t raw) const noexcept {
+    return static_cast<double>(raw) * factor;
+  }
+  [[nodiscard]] constexpr double max_physical() const noexcept {
+    return static_cast<double>(signed_max(len)) * factor;
+  }
+  [[nodiscard]] constexpr double min_physical() const noexcept {
+    return static_cast<double>(signed_min(len)) * factor;
+  }
+};
+
+inline constexpr unsigned kCounterStart = 8;
+inline constexpr unsigned kCounterLen = 4;
+inline constexpr std::uint8_t kCounterModulo = 16;
+
+// REFERENCE (0x100, plant in the supervisor role -> firmware): y_r for cycle k.
+struct ReferenceMsg {
+  static constexpr std::uint32_t kId = 0x100;
+  static constexpr std::uint16_t kDataId = 0x0100;
+  static constexpr Signal kPositionRef{16, 32, 1e-8};  // m
+  static constexpr unsigned kEnableRequestBit = 48;
+
+  std::uint8_t counter = 0;
+  std::int32_t position_ref = 0;
+  bool enable_request = false;
+
+  static constexpr std::uint64_t pack(const ReferenceMsg& m, std::uint64_t w) noexcept {
+    w = put_signed(w, kPositionRef.start, kPositionRef.len, m.position_ref);
+    return put_unsigned(w, kEnableRequestBit, 1, m.enable_request ? 1u : 0u);
+  }
+  static constexpr void unpack(std::uint64_t w, ReferenceMsg& m) noexcept {
+    m.position_ref = static_cast<std::int32_t>(get_signed(w, kPositionRef.start, kPositionRef.len));
+    m.enable_request = get_unsigned(w, kEnableRequestBit, 1) != 0;
+  }
+};
+
+// SENSOR (0x101, plant -> firmware): the measured plant state for cycle k.
+struct SensorMsg {
+  static constexpr std::uint32_t kId = 0x101;
+  static constexpr std::uint16_t kDataId = 0x0101;
+  static constexpr Signal kPosition{12, 22, 1e-7};  // m,   +-0.2097 m
+  static constexpr Signal kVelocity{34, 13, 2e-4};  // m/s, +-0.8192 m/s
+  static constexpr Signal kPressure{47, 17, 250.0}; // Pa,  +-16.38 MPa
+
+  std::uint8_t counter = 0;
+  std::int32_t position = 0;
+  std::int32_t velocity = 0;
+  std::int32_t pressure = 0;
+
+  static constexpr std::uint64_t pack(const SensorMsg& m, std::uint64_t w) noexcept {
+    w = put_signed(w, kPosition.start, kPosition.len, m.position);
+    w = put_signed(w, kVelocity.start, kVelocity.len, m.velocity);
+    return put_signed(w, kPressure.start, kPressure.len, m.pressure);
+  }
+  static constexpr void unpack(std::uint64_t w, SensorMsg& m) noexcept {
+    m.position = static_cast<std::int32_t>(get_signed(w, kPosition.start, kPosition.len));
+    m.velocity = static_cast<std::int32_t>(get_signed(w, kVelocity.start, kVelocity.len));
+    m.pressure = static_cast<std::int32_t>(get_signed(w, kPressure.start, kPressure.len));
+  }
+};
+
+enum class ControllerState : std::uint8_t { kInit = 0, kSafeState = 1, kRunning = 2, kFault = 3 };
+
+// COMMAND (0x180, firmware -> plant): the valve voltage computed from SENSOR(k).
+struct CommandMsg {
+  static constexpr std::uint32_t kId = 0x180;
+  static constexpr std::uint16_t kDataId = 0x0180;
+  static constexpr unsigned kSensorCounterStart = 12;
+  static constexpr Signal kValveVoltage{16, 16, 0.0005};    // V
+  static constexpr Signal kImContribution{32, 16, 0.0005};  // V
+  static constexpr unsigned kStateStart = 48;
+  static constexpr unsigned kSaturatedBit = 52;
+  static constexpr unsigned kAwHeldBit = 53;
+
+  std::uint8_t counter = 0;
+  std::uint8_t sensor_counter = 0;
+  std::int32_t valve_voltage = 0;
+  std::int32_t im_contribution = 0;
+  ControllerState state = ControllerState::kInit;
+  bool saturated = false;
+  bool aw_held = false;
+
+  static constexpr std::uint64_t pack(const CommandMsg& m, std::uint64_t w) noexcept {
+    w = put_unsigned(w, kSensorCounterStart, 4, m.sensor_counter & 0xFu);
+    w = put_signed(w, kValveVoltage.start, kValveVoltage.len, m.valve_voltage);
+    w = put_signed(w, kImContribution.start, kImContribution.len, m.im_contribution);
+    w = put_unsigned(w, kStateStart, 4, static_cast<std::uint8_t>(m.state) & 0xFu);
+    w = put_unsigned(w, kSaturatedBit, 1, m.saturated ? 1u : 0u);
+    return put_unsigned(w, kAwHeldBit, 1, m.aw_held ? 1u : 0u);
+  }
+  static constexpr void unpack(std::uint64_t w, CommandMsg& m) noexcept {
+    m.sensor_counter = static_cast<std::uint8_t>(get_unsigned(w, kSensorCounterStart, 4));
+    m.valve_voltage = static_cast<std::int32_t>(get_signed(w, kValveVoltage.start, kValveVoltage.len));
+    m.im_contribution =
+        static_cast<std::int32_t>(get_signed(w, kImContribution.start, kImContribution.len));
+    m.state = static_cast<ControllerState>(get_unsigned(w, kStateStart, 4));
+    m.saturated = get_unsigned(w, kSaturatedBit, 1) != 0;
+    m.aw_held = get_unsigned(w, kAwHeldBit, 1) != 0;
+  }
+};
+
+// STATUS (0x701, firmware heartbeat).
+struct StatusMsg {
+  static constexpr std::uint32_t kId = 0x701;
+  static constexpr std::uint16_t kDataId = 0x0701;
+
+  std::uint8_t counter = 0;
+  ControllerState state = ControllerState::kInit;
+  std::uint16_t fault_code = 0;
+  std::uint16_t overruns = 0;
+  std::uint16_t rx_errors = 0;
+
+  static constexpr std::uint64_t pack(const StatusMsg& m, std::uint64_t w) noexcept {
+    w = put_unsigned(w, 12, 4, static_cast<std::uint8_t>(m.state) & 0xFu);
+    w = put_unsigned(w, 16, 16, m.fault_code);
+    w = put_unsigned(w, 32, 16, m.overruns);
+    return put_unsigned(w, 48, 16, m.rx_errors);
+  }
+  static constexpr void unpack(std::uint64_t w, StatusMsg& m) noexcept {
+    m.state = static_cast<ControllerState>(get_unsigned(w, 12, 4));
+    m.fault_code = static_cast<std::uint16_t>(get_unsigned(w, 16, 16));
+    m.overruns = static_cast<std::uint16_t>(get_unsigned(w, 32, 16));
+    m.rx_errors = static_cast<std::uint16_t>(get_unsigned(w, 48, 16));
+  }
+};
+
+// CRC over the data ID (little-endian, not transmitted) and payload bytes 1..7.
+constexpr std::uint8_t frame_crc(std::uint16_t data_id, const Payload& p) noexcept {
+  const std::uint8_t id[2] = {static_cast<std::uint8_t>(data_id & 0xFFu),
+                              static_cast<std::uint8_t>(data_id >> 8)};
+  std::uint8_t crc = crc8_update(kCrc8Init, id, 2);
+  crc = crc8_update(crc, p + 1, kFrameLen - 1);
+  return crc8_finish(crc);
+}
+
+// Encodes a message, its alive counter and its CRC.
+template <class M>
+constexpr void encode(const M& m, Payload& out) noexcept {
+  std::uint64_t w = put_unsigned(0, kCounterStart, kCounterLen, m.counter & 0xFu);
+  w = M::pack(m, w);
+  store_le64(w, out);
+  out[0] = frame_crc(M::kDataId, out);
+}
+
+enum class DecodeError : std::uint8_t {
+  kOk = 0,
+  kWrongLength,  // not 8 data bytes: rejected and counted
+  kCrcError,     // CRC mismatch (corruption, or a frame of another message on this ID)
+};
+
+constexpr const char* to_string(DecodeError e) noexcept {
+  switch (e) {
+    case DecodeError::kOk: return "ok";
+    case DecodeError::kWrongLength: return "wrong length";
+    case DecodeError::kCrcError: return "CRC error";
+  }
+  return "unknown";
+}
+
+// Decodes and checks length and CRC. `out` is written only when the result is kOk. The alive
+// counter is evaluated by the E2E receiver state (imptrack/protocol/e2e.hpp), not here.
+template <class M>
+[[nodiscard]] constexpr DecodeError decode(const std::uint8_t* data, std::size_t len,
+                                           M& out) noexcept {
+  if (len != kFrameLen || data == nullptr) return DecodeError::kWrongLength;
+  Payload p{};
+  for (std::size_t i = 0; i < kFrameLen; ++i) p[i] = data[i];
+  if (frame_crc(M::kDataId, p) != p[0]) return DecodeError::kCrcError;
+  const std::uint64_t w = load_le64(p);
+  M m{};
+  m.counter = static_cast<std::uint8_t>(get_unsigned(w, kCounterStart, kCounterLen));
+  M::unpack(w, m);
+  out = m;
+  return DecodeError::kOk;
+}
+
+}  // namespace imptrack::protocol

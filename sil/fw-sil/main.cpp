@@ -1,0 +1,228 @@
+// imptrack-fw-sil: the firmware application on the SocketCAN HAL backend, for SIL.
+//
+// The control cycle is firmware/include/imptrack/app/axis.hpp, the parameters come from the
+// design tool's generated header (imptrack/params/hydraulic_1khz.hpp), and the bus is a real
+// kernel CAN interface. Modes:
+//   lockstep  (default) event-driven: every SENSOR frame is answered by one COMMAND at once;
+//             the plant advances only when the command has arrived.
+//   realtime  on CLOCK_MONOTONIC absolute deadlines at the control rate: each cycle drains the
+//             receive queue and answers the newest SENSOR.
+// Exits on SIGTERM/SIGINT, or when no frame arrived for --idle-timeout seconds, writing its
+// counters as JSON (--stats).
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "imptrack/app/axis.hpp"
+#include "imptrack/hal/clock.hpp"
+#include "imptrack/hal/socketcan.hpp"
+#include "imptrack/params/hydraulic_1khz.hpp"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+
+namespace hp = imptrack::params::hydraulic_1khz;
+namespace hal = imptrack::hal;
+
+struct Options {
+  std::string bus = "vcan0";
+  std::string arith = "double";
+  bool realtime = false;
+  double rate_hz = hp::kRateHz;
+  double idle_timeout_s = 30.0;
+  double duration_s = 0.0;  // realtime: stop after this long (0: until signalled)
+  std::string stats_path;
+  int status_every = 100;  // cycles per STATUS heartbeat (10 Hz at 1 kHz)
+};
+
+bool send_payload(hal::SocketCanPort& port, std::uint32_t id, const imptrack::protocol::Payload& p,
+                  std::uint64_t& send_errors) {
+  hal::CanFrame f;
+  f.id = id;
+  f.len = imptrack::protocol::kFrameLen;
+  std::memcpy(f.data.data(), p, imptrack::protocol::kFrameLen);
+  const hal::Status s = port.send(f);
+  if (!s.ok()) {
+    ++send_errors;
+    return false;
+  }
+  return true;
+}
+
+template <typename Value, typename Coef>
+int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>& params,
+        const imptrack::Scaling<3, 2>& scaling) {
+  using AxisT = imptrack::app::Axis<Value, Coef>;
+  typename AxisT::Ctrl ctrl;
+  if (const auto st = AxisT::Ctrl::create(params, ctrl); st != imptrack::Status::kOk) {
+    std::fprintf(stderr, "imptrack-fw-sil: parameters rejected: %s\n", imptrack::to_string(st));
+    return 2;
+  }
+  AxisT axis(ctrl, AxisT::make_gains(scaling), scaling);
+
+  hal::SocketCanPort port;
+  hal::CanConfig cfg;
+  cfg.interface = opt.bus.c_str();
+  cfg.rcvbuf_bytes = 1 << 20;
+  if (const hal::Status s = port.open(cfg); !s.ok()) {
+    std::fprintf(stderr, "imptrack-fw-sil: cannot open %s: %s (%s, errno %d %s)\n",
+                 opt.bus.c_str(), hal::to_string(s.code), s.op, s.sys_errno,
+                 std::strerror(s.sys_errno));
+    return 1;
+  }
+
+  std::uint64_t send_errors = 0, rx_errors = 0, cycles = 0, cycles_without_sensor = 0;
+  std::uint64_t error_frames = 0;
+  imptrack::protocol::Payload out{};
+  const std::int64_t period_ns = static_cast<std::int64_t>(1e9 / opt.rate_hz + 0.5);
+  std::int64_t last_rx_ns = hal::monotonic_ns();
+  const std::int64_t idle_ns = static_cast<std::int64_t>(opt.idle_timeout_s * 1e9);
+
+  auto handle = [&](const hal::CanFrame& f) {
+    if (f.error) {
+      ++error_frames;
+      return false;
+    }
+    return axis.on_frame(f.id, f.data.data(), f.len, out);
+  };
+  {
+    // Boot-up announcement: the plant starts its cycle only after seeing this frame.
+    imptrack::protocol::Payload st{};
+    axis.make_status(st);
+    send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
+  }
+  auto heartbeat = [&] {
+    if (opt.status_every > 0 && cycles % static_cast<std::uint64_t>(opt.status_every) == 0) {
+      imptrack::protocol::Payload st{};
+      axis.make_status(st);
+      send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
+    }
+  };
+
+  if (!opt.realtime) {
+    while (!g_stop.load()) {
+      hal::CanFrame f;
+      hal::RxInfo info;
+      const hal::Status s = port.receive(f, info, 100'000'000);  // 100 ms, to see signals
+      if (s.code == hal::Errc::kTimeout) {
+        if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
+        // Idle: keep announcing ourselves so a plant that starts later sees us (10 Hz).
+        imptrack::protocol::Payload st{};
+        axis.make_status(st);
+        send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
+        continue;
+      }
+      if (!s.ok()) {
+        ++rx_errors;
+        if (s.code == hal::Errc::kInterfaceDown || s.code == hal::Errc::kNotOpen) break;
+        continue;
+      }
+      last_rx_ns = hal::monotonic_ns();
+      if (handle(f)) {
+        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
+        ++cycles;
+        heartbeat();
+      }
+    }
+  } else {
+    hal::PeriodicTimer timer;
+    if (const hal::Status s = timer.start(period_ns); !s.ok()) {
+      std::fprintf(stderr, "imptrack-fw-sil: timer: %s\n", hal::to_string(s.code));
+      return 1;
+    }
+    const std::int64_t end_ns =
+        opt.duration_s > 0 ? hal::monotonic_ns() + static_cast<std::int64_t>(opt.duration_s * 1e9)
+                           : INT64_MAX;
+    while (!g_stop.load() && hal::monotonic_ns() < end_ns) {
+      (void)timer.wait();
+      bool have_command = false;
+      imptrack::protocol::Payload newest{};
+      for (;;) {  // drain: answer only the newest SENSOR of this cycle
+        hal::CanFrame f;
+        hal::RxInfo info;
+        const hal::Status s = port.receive(f, info, 0);
+        if (s.code == hal::Errc::kTimeout) break;
+        if (!s.ok()) {
+          ++rx_errors;
+          break;
+        }
+        last_rx_ns = hal::monotonic_ns();
+        if (handle(f)) {
+          have_command = true;
+          std::memcpy(newest, out, sizeof newest);
+        }
+      }
+      ++cycles;
+      if (have_command) {
+        send_payload(port, imptrack::protocol::CommandMsg::kId, newest, send_errors);
+      } else {
+        ++cycles_without_sensor;
+      }
+      heartbeat();
+      if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
+    }
+  }
+
+  const auto& c = axis.counters();
+  nlohmann::json j = {{"arith", opt.arith},
+                      {"mode", opt.realtime ? "realtime" : "lockstep"},
+                      {"cycles", cycles},
+                      {"cycles_without_sensor", cycles_without_sensor},
+                      {"sensor_ok", c.sensor_ok},
+                      {"reference_ok", c.reference_ok},
+                      {"commands", c.commands},
+                      {"crc_errors", c.crc_errors},
+                      {"wrong_length", c.wrong_length},
+                      {"foreign_ids", c.foreign_ids},
+                      {"reference_stale", c.reference_stale},
+                      {"saturated_steps", c.saturated},
+                      {"send_errors", send_errors},
+                      {"rx_errors", rx_errors},
+                      {"error_frames", error_frames},
+                      {"kernel_drops", port.stats().rx_kernel_drops},
+                      {"tx_retries", port.stats().tx_retries}};
+  if (!opt.stats_path.empty()) {
+    std::ofstream(opt.stats_path) << j.dump(2) << "\n";
+  }
+  std::fprintf(stderr, "imptrack-fw-sil: %s\n", j.dump().c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options opt;
+  CLI::App app{"imptrack firmware application on SocketCAN (SIL)"};
+  app.add_option("--bus", opt.bus, "CAN interface")->capture_default_str();
+  app.add_option("--arith", opt.arith, "controller scalar type")
+      ->check(CLI::IsMember({"double", "float", "fixed"}))
+      ->capture_default_str();
+  app.add_flag("--realtime", opt.realtime, "run on absolute deadlines at the control rate");
+  app.add_option("--rate", opt.rate_hz, "control rate in Hz (realtime mode)")->capture_default_str();
+  app.add_option("--duration", opt.duration_s, "realtime: stop after this many seconds (0: never)");
+  app.add_option("--idle-timeout", opt.idle_timeout_s, "exit when the bus is silent this long (s)")
+      ->capture_default_str();
+  app.add_option("--stats", opt.stats_path, "write counters as JSON to this file");
+  app.add_option("--status-every", opt.status_every, "cycles between STATUS frames (0: none)")
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  if (opt.rate_hz <= 0) {
+    std::fprintf(stderr, "imptrack-fw-sil: --rate must be positive\n");
+    return 2;
+  }
+  std::signal(SIGTERM, on_signal);
+  std::signal(SIGINT, on_signal);
+
+  const auto identity = imptrack::Scaling<3, 2>::identity();
+  if (opt.arith == "double") return run(opt, hp::kDouble, identity);
+  if (opt.arith == "float") return run(opt, hp::kFloat, identity);
+  return run(opt, hp::kFixed, hp::kFixedScaling);
+}

@@ -1,0 +1,401 @@
+// imptrack-plant: the hydraulic actuator as a bus node (sensor node + reference supervisor).
+//
+// Each control cycle k it sends REFERENCE(k) (y_r, the supervisor role) and SENSOR(k) (the
+// measured state), then applies the valve command: the paper's model (control notes section 1)
+// at the chosen q, with the load disturbance, integrated exactly between samples (zero-order
+// hold of the command; matrix exponential of plant + disturbance generator; model/plant.hpp).
+//
+//   lockstep (default): the plant advances only when COMMAND(k) has arrived (matched by its
+//     SensorCounter). --delay 0: COMMAND(k) acts over [kT, (k+1)T); --delay 1: over
+//     [(k+1)T, (k+2)T). Deterministic: the CSV depends on nothing but the inputs.
+//   realtime: cycles on CLOCK_MONOTONIC absolute deadlines; a command is applied when it
+//     arrives, to within 1/10 of a period (the period is integrated in 10 exact sub-steps).
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <memory>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "imptrack/hal/clock.hpp"
+#include "imptrack/hal/socketcan.hpp"
+#include "imptrack/model/hydraulic.hpp"
+#include "imptrack/model/plant.hpp"
+#include "imptrack/protocol/messages.hpp"
+
+namespace {
+
+namespace hal = imptrack::hal;
+namespace model = imptrack::model;
+namespace proto = imptrack::protocol;
+
+struct Options {
+  std::string bus = "vcan0";
+  std::string scenario = "nominal";
+  std::string q_text;  // "beta,ktp,kf"
+  std::string name;
+  double rate_hz = 1000.0;
+  double duration_s = 60.0;
+  int delay = 1;
+  bool realtime = false;
+  std::string csv_path;
+  std::string summary_path;
+  double command_timeout_s = 5.0;
+  double wait_firmware_s = 10.0;
+  double ref_amplitude = 0.02, ref_omega = 0.2;
+  std::string disturbance_text = "1000,0.2,0";
+  double u_limit = 10.0;
+  std::uint64_t noise_seed = 0;
+  double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;
+  double window_s = 10.0;
+  int substeps = 10;
+};
+
+[[noreturn]] void usage_error(const std::string& msg) {
+  std::fprintf(stderr, "imptrack-plant: %s\n", msg.c_str());
+  std::exit(2);
+}
+
+std::vector<double> parse_list(const std::string& text, std::size_t n, const char* what) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      usage_error(std::string(what) + ": not a number: '" + item + "'");
+    }
+    if (!std::isfinite(v.back())) usage_error(std::string(what) + ": not finite: '" + item + "'");
+  }
+  if (v.size() != n) {
+    usage_error(std::string(what) + ": expected " + std::to_string(n) + " comma-separated values");
+  }
+  return v;
+}
+
+bool send(hal::SocketCanPort& port, std::uint32_t id, const proto::Payload& p) {
+  hal::CanFrame f;
+  f.id = id;
+  f.len = proto::kFrameLen;
+  std::memcpy(f.data.data(), p, proto::kFrameLen);
+  return port.send(f).ok();
+}
+
+struct Stats {
+  long steps = 0;
+  long sensor_frames = 0;
+  long command_frames = 0;       // valid COMMAND frames received
+  long commands_matched = 0;     // answered the SENSOR of this cycle
+  long commands_unmatched = 0;   // valid but for another cycle (late or duplicated)
+  long command_bad = 0;          // CRC or length errors
+  long foreign_frames = 0;
+  long timeouts = 0;             // lockstep: COMMAND(k) missing after the timeout
+  long send_failures = 0;
+  double max_abs_error_window = 0.0, sum_sq_window = 0.0;
+  long n_window = 0;
+  double peak_abs_u = 0.0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  CLI::App app{"imptrack plant node: hydraulic actuator model on a CAN bus"};
+  app.add_option("--bus", o.bus, "CAN interface")->capture_default_str();
+  app.add_option("--scenario", o.scenario, "min | nominal | max | v0..v7 (box vertices)")
+      ->capture_default_str();
+  app.add_option("--q", o.q_text, "explicit q: beta,ktp,kf (overrides --scenario)");
+  app.add_option("--name", o.name, "scenario name in outputs (default: the scenario)");
+  app.add_option("--rate", o.rate_hz, "control rate, Hz")->capture_default_str();
+  app.add_option("--duration", o.duration_s, "simulated time, s")->capture_default_str();
+  app.add_option("--delay", o.delay, "lockstep: samples between SENSOR(k) and its command acting")
+      ->check(CLI::IsMember({0, 1}))
+      ->capture_default_str();
+  app.add_flag("--realtime", o.realtime, "absolute deadlines; commands applied on arrival");
+  app.add_option("--csv", o.csv_path, "signals CSV output");
+  app.add_option("--summary", o.summary_path, "scenario summary JSON output");
+  app.add_option("--command-timeout", o.command_timeout_s, "lockstep: wait for COMMAND(k), s")
+      ->capture_default_str();
+  app.add_option("--wait-firmware", o.wait_firmware_s,
+                 "wait this long for the firmware's boot-up STATUS frame before step 0 (0: don't)")
+      ->capture_default_str();
+  app.add_option("--ref-amplitude", o.ref_amplitude, "y_r amplitude, m")->capture_default_str();
+  app.add_option("--ref-omega", o.ref_omega, "y_r frequency, rad/s")->capture_default_str();
+  app.add_option("--disturbance", o.disturbance_text,
+                 "F_L = offset + amplitude sin(omega t): amplitude,omega,offset (N, rad/s, N)")
+      ->capture_default_str();
+  app.add_option("--u-limit", o.u_limit, "valve input range of the plant, V")->capture_default_str();
+  app.add_option("--noise-seed", o.noise_seed, "sensor noise seed")->capture_default_str();
+  app.add_option("--noise-position", o.noise_position, "sensor noise std, m");
+  app.add_option("--noise-velocity", o.noise_velocity, "sensor noise std, m/s");
+  app.add_option("--noise-pressure", o.noise_pressure, "sensor noise std, Pa");
+  app.add_option("--window", o.window_s, "error statistics over the last window, s")
+      ->capture_default_str();
+  std::string list_spec;
+  app.add_option("--list", list_spec,
+                 "print scenarios as NAME=beta,ktp,kf lines and exit: paper | vertices | "
+                 "min | nominal | max | random:N:SEED (uniform over the box, deterministic)");
+  CLI11_PARSE(app, argc, argv);
+
+  if (!list_spec.empty()) {
+    std::vector<model::Scenario> list;
+    if (list_spec.rfind("random:", 0) == 0) {
+      unsigned long n = 0, seed = 0;
+      if (std::sscanf(list_spec.c_str(), "random:%lu:%lu", &n, &seed) != 2 || n == 0) {
+        usage_error("--list random:N:SEED needs N >= 1 and a seed");
+      }
+      std::mt19937_64 gen(seed);
+      const model::QBox box;
+      // Uniform draws from the 53-bit mantissa: identical on every platform (std::*_distribution
+      // is implementation-defined).
+      auto u01 = [&] { return static_cast<double>(gen() >> 11) * 0x1.0p-53; };
+      for (unsigned long i = 0; i < n; ++i) {
+        const double a = u01(), b = u01(), c = u01();
+        list.push_back({"r" + std::to_string(i),
+                        {box.lo.beta + a * (box.hi.beta - box.lo.beta),
+                         box.lo.ktp + b * (box.hi.ktp - box.lo.ktp),
+                         box.lo.kf + c * (box.hi.kf - box.lo.kf)}});
+      }
+    } else {
+      list = model::named_scenarios(list_spec);
+      if (list.empty()) usage_error("--list: unknown scenario set: " + list_spec);
+    }
+    for (const auto& sc : list) {
+      std::printf("%s=%.17g,%.17g,%.17g\n", sc.name.c_str(), sc.q.beta, sc.q.ktp, sc.q.kf);
+    }
+    return 0;
+  }
+
+  if (!(o.rate_hz > 0) || !(o.duration_s > 0) || !(o.window_s >= 0)) {
+    usage_error("--rate and --duration must be positive, --window non-negative");
+  }
+  model::Q q{};
+  if (!o.q_text.empty()) {
+    const auto v = parse_list(o.q_text, 3, "--q");
+    q = {v[0], v[1], v[2]};
+    if (o.name.empty()) o.name = "custom";
+  } else {
+    const auto s = model::named_scenarios(o.scenario);
+    if (s.size() != 1) usage_error("--scenario: unknown or not a single scenario: " + o.scenario);
+    q = s[0].q;
+    if (o.name.empty()) o.name = s[0].name;
+  }
+  if (!model::QBox{}.contains(q)) {
+    std::fprintf(stderr, "imptrack-plant: warning: q = (%g, %g, %g) is outside the box of Table 2\n",
+                 q.beta, q.ktp, q.kf);
+  }
+  const auto dv = parse_list(o.disturbance_text, 3, "--disturbance");
+  const model::SineDisturbance dist{dv[0], dv[1], dv[2]};
+
+  const model::StateSpace ss = model::hydraulic_model(q);
+  const double t_s = 1.0 / o.rate_hz;
+  const int sub = o.realtime ? o.substeps : 1;
+  model::DiscretePlant plant(ss.a, ss.b, ss.d, ss.c, t_s / sub, dist);
+
+  hal::SocketCanPort port;
+  hal::CanConfig cfg;
+  cfg.interface = o.bus.c_str();
+  cfg.rcvbuf_bytes = 1 << 20;
+  if (const hal::Status st = port.open(cfg); !st.ok()) {
+    std::fprintf(stderr, "imptrack-plant: cannot open %s: %s (%s, errno %d %s)\n", o.bus.c_str(),
+                 hal::to_string(st.code), st.op, st.sys_errno, std::strerror(st.sys_errno));
+    return 1;
+  }
+
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, std::fclose);
+  if (!o.csv_path.empty()) {
+    csv.reset(std::fopen(o.csv_path.c_str(), "w"));
+    if (!csv) usage_error("cannot write " + o.csv_path);
+    std::fprintf(csv.get(), "k,t_s,y_r_m,x_p_m,v_p_mps,p_l_pa,f_l_n,u_cmd_v,u_applied_v,e_m\n");
+  }
+
+  std::mt19937_64 rng(o.noise_seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const long steps = std::lround(o.duration_s * o.rate_hz);
+  const long window_start = steps - std::lround(o.window_s * o.rate_hz);
+  Stats st;
+  double u_applied = 0.0;  // held command acting now
+  double u_next = 0.0;     // delay 1: the command that acts from the next step
+  std::uint8_t counter = 0;
+
+  hal::PeriodicTimer timer;
+  if (o.realtime) {
+    if (const hal::Status ts = timer.start(static_cast<std::int64_t>(t_s * 1e9 + 0.5)); !ts.ok()) {
+      std::fprintf(stderr, "imptrack-plant: timer: %s\n", hal::to_string(ts.code));
+      return 1;
+    }
+  }
+  const std::int64_t sub_ns = static_cast<std::int64_t>(t_s / sub * 1e9 + 0.5);
+
+  auto decode_command = [&](const hal::CanFrame& f, proto::CommandMsg& c) {
+    if (f.error) return false;
+    if (f.id != proto::CommandMsg::kId) {
+      ++st.foreign_frames;
+      return false;
+    }
+    if (proto::decode(f.data.data(), f.len, c) != proto::DecodeError::kOk) {
+      ++st.command_bad;
+      return false;
+    }
+    ++st.command_frames;
+    return true;
+  };
+  auto clamp_u = [&](double u) { return std::fmax(-o.u_limit, std::fmin(o.u_limit, u)); };
+
+  if (o.wait_firmware_s > 0) {
+    // The firmware announces itself with a STATUS frame when its port is open (like a CANopen
+    // boot-up message); starting before that would lose SENSOR(0).
+    const std::int64_t deadline =
+        hal::monotonic_ns() + static_cast<std::int64_t>(o.wait_firmware_s * 1e9);
+    bool up = false;
+    while (!up) {
+      hal::CanFrame f;
+      hal::RxInfo info;
+      const hal::Status rs = port.receive_until(f, info, deadline);
+      if (rs.code == hal::Errc::kTimeout) break;
+      if (rs.ok() && !f.error && f.id == proto::StatusMsg::kId) up = true;
+    }
+    if (!up) {
+      std::fprintf(stderr, "imptrack-plant: no STATUS frame from the firmware on %s within %.1f s\n",
+                   o.bus.c_str(), o.wait_firmware_s);
+      return 1;
+    }
+  }
+
+  for (long k = 0; k < steps; ++k) {
+    const double t = static_cast<double>(k) * t_s;
+    const double yr = o.ref_amplitude * std::sin(o.ref_omega * t);
+    const Eigen::VectorXd& x = plant.x();
+
+    proto::ReferenceMsg ref;
+    ref.counter = counter;
+    ref.position_ref = proto::ReferenceMsg::kPositionRef.to_raw(yr);
+    ref.enable_request = true;
+    proto::SensorMsg sen;
+    sen.counter = counter;
+    sen.position = proto::SensorMsg::kPosition.to_raw(x(0) + o.noise_position * gauss(rng));
+    sen.velocity = proto::SensorMsg::kVelocity.to_raw(x(1) + o.noise_velocity * gauss(rng));
+    sen.pressure = proto::SensorMsg::kPressure.to_raw(x(2) + o.noise_pressure * gauss(rng));
+    proto::Payload p{};
+    proto::encode(ref, p);
+    if (!send(port, proto::ReferenceMsg::kId, p)) ++st.send_failures;
+    proto::encode(sen, p);
+    if (!send(port, proto::SensorMsg::kId, p)) ++st.send_failures;
+    ++st.sensor_frames;
+
+    const double e = x(0) - yr;
+    if (k >= window_start) {
+      st.max_abs_error_window = std::fmax(st.max_abs_error_window, std::fabs(e));
+      st.sum_sq_window += e * e;
+      ++st.n_window;
+    }
+    double u_cmd = std::nan("");
+
+    if (!o.realtime) {
+      // Wait for COMMAND(k); anything else is counted and skipped.
+      const std::int64_t deadline =
+          hal::monotonic_ns() + static_cast<std::int64_t>(o.command_timeout_s * 1e9);
+      bool got = false;
+      while (!got) {
+        hal::CanFrame f;
+        hal::RxInfo info;
+        const hal::Status rs = port.receive_until(f, info, deadline);
+        if (rs.code == hal::Errc::kTimeout) break;
+        if (!rs.ok()) continue;
+        proto::CommandMsg c;
+        if (!decode_command(f, c)) continue;
+        if (c.sensor_counter != counter) {
+          ++st.commands_unmatched;
+          continue;
+        }
+        ++st.commands_matched;
+        u_cmd = clamp_u(proto::CommandMsg::kValveVoltage.to_physical(c.valve_voltage));
+        got = true;
+      }
+      if (!got) {
+        ++st.timeouts;
+        std::fprintf(stderr, "imptrack-plant: COMMAND for step %ld not received within %.1f s\n",
+                     k, o.command_timeout_s);
+        break;
+      }
+      if (o.delay == 0) {
+        u_applied = u_cmd;
+      } else {
+        u_applied = u_next;
+        u_next = u_cmd;
+      }
+      if (csv) {
+        std::fprintf(csv.get(), "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%.6f,%.6f,%.9e\n", k, t, yr,
+                     x(0), x(1), x(2), plant.disturbance(), u_cmd, u_applied, e);
+      }
+      st.peak_abs_u = std::fmax(st.peak_abs_u, std::fabs(u_applied));
+      plant.step(u_applied);
+    } else {
+      // Integrate this period in sub-steps; commands take effect at the next sub-step boundary
+      // after their arrival.
+      const std::int64_t period_start = hal::monotonic_ns();
+      if (csv) {
+        std::fprintf(csv.get(), "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%s,%.6f,%.9e\n", k, t, yr, x(0),
+                     x(1), x(2), plant.disturbance(), "nan", u_applied, e);
+      }
+      for (int j = 0; j < sub; ++j) {
+        const std::int64_t boundary = period_start + (j + 1) * sub_ns;
+        for (;;) {
+          hal::CanFrame f;
+          hal::RxInfo info;
+          const hal::Status rs = port.receive_until(f, info, boundary);
+          if (!rs.ok()) break;  // timeout: this sub-step's boundary reached
+          proto::CommandMsg c;
+          if (!decode_command(f, c)) continue;
+          if (c.sensor_counter == counter) {
+            ++st.commands_matched;
+          } else {
+            ++st.commands_unmatched;
+          }
+          u_cmd = clamp_u(proto::CommandMsg::kValveVoltage.to_physical(c.valve_voltage));
+        }
+        plant.step(u_applied);  // the command held over this sub-step
+        st.peak_abs_u = std::fmax(st.peak_abs_u, std::fabs(u_applied));
+        if (!std::isnan(u_cmd)) u_applied = u_cmd;
+      }
+      (void)timer.wait();
+    }
+    ++st.steps;
+    counter = static_cast<std::uint8_t>((counter + 1) % proto::kCounterModulo);
+  }
+
+  const double rms = st.n_window > 0 ? std::sqrt(st.sum_sq_window / static_cast<double>(st.n_window)) : 0.0;
+  nlohmann::json j = {
+      {"name", o.name},
+      {"q", {{"beta", q.beta}, {"ktp", q.ktp}, {"kf", q.kf}}},
+      {"mode", o.realtime ? "realtime" : "lockstep"},
+      {"rate_hz", o.rate_hz},
+      {"delay_samples", o.realtime ? -1 : o.delay},
+      {"steps", st.steps},
+      {"steps_requested", steps},
+      {"max_abs_error_m_last_10s", st.max_abs_error_window},
+      {"rms_error_m_last_10s", rms},
+      {"peak_abs_voltage_v", st.peak_abs_u},
+      {"sensor_frames", st.sensor_frames},
+      {"command_frames", st.command_frames},
+      {"commands_matched", st.commands_matched},
+      {"commands_unmatched", st.commands_unmatched},
+      {"command_bad_frames", st.command_bad},
+      {"foreign_frames", st.foreign_frames},
+      {"command_timeouts", st.timeouts},
+      {"send_failures", st.send_failures},
+      {"kernel_drops", port.stats().rx_kernel_drops}};
+  if (!o.summary_path.empty()) std::ofstream(o.summary_path) << j.dump(2) << "\n";
+  std::fprintf(stderr, "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e m, peak |u| = %.3f V\n",
+               o.name.c_str(), st.steps, o.window_s, st.max_abs_error_window, st.peak_abs_u);
+  return (st.steps == steps && st.timeouts == 0) ? 0 : 1;
+}

@@ -1,0 +1,22 @@
+# SIL tests (label sil) that need a real kernel vcan: run through sil/bus/with-vcan, which uses a
+# private network namespace where the kernel has CAN and a small VM where it has not.
+set(IMPTRACK_WITH_VCAN "${PROJECT_SOURCE_DIR}/sil/bus/with-vcan")
+
+# The HAL unit tests live in tests/hal; include them from here until tests/CMakeLists.txt lists
+# "hal" (the folder guards against being added twice).
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/../hal/CMakeLists.txt")
+  add_subdirectory("${CMAKE_CURRENT_SOURCE_DIR}/../hal" "${CMAKE_CURRENT_BINARY_DIR}/hal-unit")
+endif()
+
+# hal_vcan_check: the SocketCAN backend against the kernel's vcan and the real candump.
+add_executable(hal_vcan_check hal_vcan_check.cpp)
+target_link_libraries(hal_vcan_check PRIVATE imptrack::hal_socketcan imptrack::hal_posix)
+target_compile_options(hal_vcan_check PRIVATE -Wall -Wextra -Werror)
+
+set(_out "${CMAKE_CURRENT_BINARY_DIR}/hal_vcan_check.out")
+file(MAKE_DIRECTORY "${_out}")
+imptrack_add_command_test(sil_hal_socketcan_vcan LABEL sil TIMEOUT 300
+  COMMAND "${IMPTRACK_WITH_VCAN}" --timeout 240 --rw "${_out}" --
+          $<TARGET_FILE:hal_vcan_check> --out "${_out}")
+imptrack_add_command_test(sil_with_vcan_selftest LABEL sil TIMEOUT 400
+  COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/with-vcan-selftest.sh" "${IMPTRACK_WITH_VCAN}" "${CMAKE_CURRENT_BINARY_DIR}/with-vcan-selftest.out")

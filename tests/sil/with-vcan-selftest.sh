@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# Self-test of sil/bus/with-vcan (ctest sil_with_vcan_selftest):
+#   with-vcan-selftest.sh WITH_VCAN OUTDIR
+# Checks: exit status propagation, IMPTRACK_BUS_* in the environment, --rw at the same path,
+# working directory kept, two interfaces, a cansend -> candump exchange, host interfaces
+# untouched, --timeout (124), a VM that cannot boot (clear error naming the console log, 125,
+# no hang), missing binary and missing --bus interface (125).
+set -uo pipefail
+wv=$1 out=$2
+rm -rf "$out"; mkdir -p "$out"
+fails=0
+pass() { echo "ok   $*"; }
+fail() { echo "FAIL $*"; fails=$((fails + 1)); }
+expect_rc() { # want got what
+  if [[ $1 == "$2" ]]; then pass "$3 (exit $2)"; else fail "$3: exit $2, want $1"; fi
+}
+host_links_before=$(ip -o link show 2>/dev/null | awk -F': ' '{print $2}' | sort)
+
+# 1. The main run: everything a SIL run needs.
+cd "$out" || exit 1
+t0=$(date +%s%N)
+"$wv" --ifaces vcan0,vcan1 --rw "$out" --timeout 120 -- bash -c '
+  set -u
+  echo "backend=$IMPTRACK_BUS_BACKEND bus=$IMPTRACK_BUS ifaces=$IMPTRACK_BUS_IFACES" > result.txt
+  echo "cwd=$PWD" >> result.txt
+  ip -o link show vcan0 > /dev/null && ip -o link show vcan1 > /dev/null && echo "links=ok" >> result.txt
+  candump -L -n 3 vcan1 > dump.log &
+  pid=$!
+  for i in $(seq 1 50); do grep -q vcan1 /proc/net/can/rcvlist_all 2>/dev/null && break; sleep 0.05; done
+  cansend vcan1 123#DEADBEEF; cansend vcan1 12345678#01; cansend vcan1 7FF#
+  wait $pid
+  exit 7' 2> "$out/run1.stderr"
+rc=$?
+t1=$(date +%s%N)
+expect_rc 7 "$rc" "exit status of COMMAND propagates"
+cat "$out/run1.stderr"
+if grep -Eq '^backend=(netns|vm|native) bus=vcan0 ifaces=vcan0,vcan1$' result.txt 2>/dev/null; then
+  pass "environment: $(head -1 result.txt)"
+else fail "environment: $(cat result.txt 2>/dev/null)"; fi
+grep -qx "cwd=$out" result.txt && pass "working directory kept, --rw written back" || fail "cwd/--rw: $(cat result.txt 2>/dev/null)"
+grep -qx "links=ok" result.txt && pass "two interfaces up" || fail "vcan0/vcan1 missing"
+if [[ $(grep -c 'vcan1' dump.log 2>/dev/null) == 3 ]] && grep -q '123#DEADBEEF' dump.log && grep -q '12345678#01' dump.log && grep -q '7FF#$' dump.log; then
+  pass "cansend -> candump over vcan1: $(tr '\n' ' ' < dump.log)"
+else fail "candump log: $(cat dump.log 2>/dev/null)"; fi
+grep -Eq 'with-vcan: backend (netns|vm|native)' "$out/run1.stderr" && pass "backend printed on stderr" || fail "backend not printed"
+echo "     run with 2 interfaces + exchange took $(( (t1 - t0) / 1000000 )) ms"
+host_links_after=$(ip -o link show 2>/dev/null | awk -F': ' '{print $2}' | sort)
+[[ $host_links_before == "$host_links_after" ]] && pass "host interfaces untouched" || fail "host interfaces changed"
+backend=$(sed -n 's/^backend=\([a-z]*\).*/\1/p' result.txt)
+
+# 2. --timeout kills a hanging command.
+t0=$(date +%s)
+"$wv" --quiet --timeout 3 -- sleep 300 2> "$out/run2.stderr"
+rc=$?
+t1=$(date +%s)
+expect_rc 124 "$rc" "--timeout 3 on 'sleep 300' ($((t1 - t0)) s)"
+grep -q 'timed out' "$out/run2.stderr" && pass "timeout reported" || fail "timeout not reported: $(cat "$out/run2.stderr")"
+
+# 3. Bad input: missing binary, missing --bus interface, bad option. Fast, no VM.
+"$wv" --quiet -- /nonexistent/binary 2> "$out/run3.stderr"; expect_rc 125 $? "missing binary"
+"$wv" --bus nosuchcan9 -- true 2> "$out/run4.stderr"; expect_rc 125 $? "missing --bus interface"
+grep -q "nosuchcan9" "$out/run4.stderr" && pass "missing interface named in the error" || fail "$(cat "$out/run4.stderr")"
+"$wv" --frobnicate -- true 2> /dev/null; expect_rc 125 $? "unknown option"
+
+# 4. A VM that cannot boot: clear error naming the console log, no hang.
+if command -v qemu-system-x86_64 > /dev/null; then
+  t0=$(date +%s)
+  IMPTRACK_VM_BOOT_TIMEOUT=1 "$wv" --backend vm --quiet --console-log "$out/boot-timeout.log" -- true 2> "$out/run5.stderr"
+  rc=$?
+  t1=$(date +%s)
+  expect_rc 125 "$rc" "VM boot timeout of 1 s ($((t1 - t0)) s)"
+  grep -q "console log: $out/boot-timeout.log" "$out/run5.stderr" && pass "boot failure points to the console log" \
+    || fail "boot failure message: $(cat "$out/run5.stderr")"
+  head -c 4096 /dev/urandom > "$out/bogus-vmlinuz"
+  t0=$(date +%s)
+  IMPTRACK_VM_KERNEL=$out/bogus-vmlinuz IMPTRACK_VM_BOOT_TIMEOUT=30 "$wv" --backend vm --quiet -- true 2> "$out/run6.stderr"
+  rc=$?
+  t1=$(date +%s)
+  expect_rc 125 "$rc" "unbootable kernel ($((t1 - t0)) s)"
+  grep -q "console log" "$out/run6.stderr" && pass "unbootable kernel points to the console log" \
+    || fail "unbootable kernel message: $(cat "$out/run6.stderr")"
+fi
+
+echo "with-vcan self-test: $fails failure(s) (backend $backend)"
+((fails == 0))

@@ -1,0 +1,24 @@
+# imptrack-design: the design tool (host only). The core is a library so tests can use it.
+find_package(Boost REQUIRED)
+find_package(NLopt REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 QUIET)
+
+add_library(imptrack_design_core STATIC src/poly.cpp src/spec.cpp src/design.cpp src/synth.cpp)
+add_library(imptrack::design_core ALIAS imptrack_design_core)
+target_include_directories(imptrack_design_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/src")
+target_link_libraries(imptrack_design_core PUBLIC imptrack::model Eigen3::Eigen Boost::headers
+                      PRIVATE NLopt::nlopt tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
+target_compile_options(imptrack_design_core PRIVATE -Wall -Wextra)
+
+add_executable(imptrack_design src/main.cpp)
+set_target_properties(imptrack_design PROPERTIES OUTPUT_NAME imptrack-design)
+target_link_libraries(imptrack_design PRIVATE imptrack::design_core nlohmann_json::nlohmann_json)
+if(TARGET CLI11::CLI11)
+  target_link_libraries(imptrack_design PRIVATE CLI11::CLI11)
+endif()
+target_compile_definitions(imptrack_design PRIVATE
+  IMPTRACK_DEFAULT_SPEC="${CMAKE_CURRENT_SOURCE_DIR}/specs/hydraulic.toml")
+target_compile_options(imptrack_design PRIVATE -Wall -Wextra)
+add_executable(imptrack::design ALIAS imptrack_design)

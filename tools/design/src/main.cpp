@@ -1,0 +1,337 @@
+// imptrack-design: the paper's finite-step design, robust-stability certificates, sampled-data
+// verification and the firmware parameter header. See tools/design/README.md.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "design.hpp"
+#include "spec.hpp"
+
+using namespace imptrack::design;
+using Json = nlohmann::json;
+
+namespace {
+
+constexpr int kBadInput = 2;
+
+struct BadInput : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+std::string g6(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+std::vector<std::string> gain_names(const Spec& s) {
+  std::vector<std::string> v;
+  for (std::size_t i = 0; i < s.r(); ++i) v.push_back("f1" + std::to_string(i + 1));
+  for (std::size_t j = 0; j < s.n(); ++j) v.push_back("f2" + std::to_string(j + 1));
+  return v;
+}
+
+std::vector<double> parse_gains(const std::string& text, std::size_t want) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double x = std::strtod(item.c_str(), &end);
+    if (item.empty() || end == item.c_str() || *end != '\0' || !std::isfinite(x)) {
+      throw BadInput("--gains: '" + item + "' is not a finite number");
+    }
+    v.push_back(x);
+  }
+  if (v.size() != want) {
+    throw BadInput("--gains: expected " + std::to_string(want) + " comma-separated values (n + r), got " +
+                   std::to_string(v.size()));
+  }
+  return v;
+}
+
+// All outputs are written only after every computation succeeded, via a temporary and rename.
+void write_file(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream o(tmp);
+    if (!o) throw std::runtime_error("cannot write '" + path + "'");
+    o << text;
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+Json q_json(const Spec& s, const std::vector<double>& q) {
+  Json j = Json::object();
+  for (std::size_t i = 0; i < s.l(); ++i) j[s.params[i].name] = q[i];
+  return j;
+}
+
+std::string q_str(const Spec& s, const std::vector<double>& q) {
+  std::string o = "(";
+  for (std::size_t i = 0; i < s.l(); ++i) o += (i ? ", " : "") + s.params[i].name + "=" + g6(q[i]);
+  return o + ")";
+}
+
+struct Options {
+  std::string spec = IMPTRACK_DEFAULT_SPEC;
+  std::string json, header, gains;
+  double rate = 0;
+  int delay = -1;
+  bool no_min_rate = false;
+};
+
+// Full analysis of gains f; fills the report and prints it.
+Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay, bool with_min_rate) {
+  Json rep;
+  const auto names = gain_names(s);
+  rep["spec"] = s.name;
+  for (std::size_t i = 0; i < f.size(); ++i) rep["gains"][names[i]] = f[i];
+  std::cout << "gains:";
+  for (std::size_t i = 0; i < f.size(); ++i) std::cout << " " << names[i] << "=" << g6(f[i]);
+  std::cout << "\n";
+  try {
+    const Chain ch = find_chain(s);
+    const auto e = eps_from_gains(ch, f);
+    rep["eps"] = e;
+    std::cout << "eps (finite-step parameterisation):";
+    for (double x : e) std::cout << " " << g6(x);
+    std::cout << "\n";
+  } catch (const SpecError&) {
+    rep["eps"] = Json::array();
+  }
+  auto t0 = std::chrono::steady_clock::now();
+  const CtResult ct = analyze_continuous(s, f);
+  const double t_ct = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  rep["continuous"] = {{"certified", ct.cert.certified},
+                       {"boxes", ct.cert.boxes},
+                       {"budget_exhausted", ct.cert.budget_exhausted},
+                       {"max_real_part_grid", ct.max_real_part_grid},
+                       {"worst_grid_q", q_json(s, ct.worst_grid_q)}};
+  std::cout << "continuous time: certified " << (ct.cert.certified ? "YES" : "NO") << " (Lienard-Chipart, interval "
+            << "arithmetic, " << ct.cert.boxes << " boxes)";
+  if (ct.cert.certified) {
+    rep["continuous"]["min_relative_lower_bound"] = ct.cert.min_rel_lower;
+    rep["continuous"]["weakest_condition"] = ct.cert.weakest;
+    std::cout << "; smallest proven lower bound " << g6(ct.cert.min_rel_lower) << " x its centre value ("
+              << ct.cert.weakest << ")";
+  }
+  std::cout << "\n";
+  if (!ct.counter_q.empty()) {
+    rep["continuous"]["counterexample"] = {{"q", q_json(s, ct.counter_q)},
+                                           {"condition", ct.cert.failed_condition},
+                                           {"root_re", ct.counter_root.real()},
+                                           {"root_im", ct.counter_root.imag()}};
+    std::cout << "  counterexample q = " << q_str(s, ct.counter_q) << ": " << ct.cert.failed_condition
+              << " <= 0, closed-loop root " << g6(ct.counter_root.real()) << (ct.counter_root.imag() >= 0 ? "+" : "")
+              << g6(ct.counter_root.imag()) << "j\n";
+  } else if (ct.cert.budget_exhausted) {
+    std::cout << "  undecided: box budget exhausted\n";
+  }
+  std::cout << "  max real part over vertices + 9^l grid: " << g6(ct.max_real_part_grid) << " at "
+            << q_str(s, ct.worst_grid_q) << "  [" << g6(t_ct) << " s]\n";
+
+  t0 = std::chrono::steady_clock::now();
+  const SdResult sd = analyze_sampled(s, f, 1.0 / rate, delay, 9, true);
+  const double t_sd = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  rep["sampled"] = {{"rate_hz", rate},
+                    {"delay_samples", delay},
+                    {"max_spectral_radius", sd.rho},
+                    {"stable", sd.rho < 1.0},
+                    {"worst_q", q_json(s, s.to_q(sd.worst_t))}};
+  std::cout << "sampled data at " << g6(rate) << " Hz, delay " << delay << ": max spectral radius " << g6(sd.rho)
+            << " (vertices + 9^l grid + local refinement) at " << q_str(s, s.to_q(sd.worst_t)) << " -> "
+            << (sd.rho < 1.0 ? "stable" : "UNSTABLE") << "  [" << g6(t_sd) << " s]\n";
+  if (with_min_rate) {
+    t0 = std::chrono::steady_clock::now();
+    Json mr;
+    for (int dl : {0, 1}) {
+      const MinRate m = min_stable_rate(s, f, dl);
+      mr["delay" + std::to_string(dl)] = m.rate_hz;
+      mr["monotone_delay" + std::to_string(dl)] = m.monotone;
+      std::cout << "min stable rate, delay " << dl << ": ";
+      if (m.rate_hz == 0) std::cout << "none up to " << g6(m.hi_hz) << " Hz";
+      else std::cout << g6(m.rate_hz) << " Hz";
+      std::cout << " (searched " << g6(m.lo_hz) << "-" << g6(m.hi_hz) << " Hz, 10 rates/decade + bisection; "
+                << (m.monotone ? "stability monotone in the rate on the scan" : "NOT monotone: stable islands below") << ")\n";
+    }
+    const double t_mr = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::cout << "  [" << g6(t_mr) << " s]\n";
+    rep["min_stable_rate_hz"] = mr;
+  }
+  return rep;
+}
+
+void print_intervals(const Spec& s, const std::vector<StepInterval>& iv) {
+  (void)s;
+  for (const auto& si : iv) {
+    std::cout << "  step " << si.step + 1 << " (eps" << si.step << "): ";
+    if (std::isinf(si.sup_grid)) std::cout << "robust for all eps > 0 scanned (no upper bound found)";
+    else if (si.sup_grid == 0) std::cout << "no robust eps found";
+    else std::cout << "robust on (0, " << g6(si.sup_grid) << ") [grid supremum]";
+    if (si.certified) std::cout << "; certified [" << g6(si.cert_lo) << ", " << g6(si.cert_hi) << "] (" << si.boxes << " boxes)";
+    else std::cout << "; no sub-interval certified";
+    std::cout << "\n";
+  }
+}
+
+Json intervals_json(const std::vector<StepInterval>& iv) {
+  Json a = Json::array();
+  for (const auto& si : iv) {
+    a.push_back({{"eps", si.step},
+                 {"sup_grid", std::isinf(si.sup_grid) ? Json("inf") : Json(si.sup_grid)},
+                 {"certified", si.certified},
+                 {"certified_lo", si.cert_lo},
+                 {"certified_hi", si.cert_hi}});
+  }
+  return a;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"imptrack-design: robust internal-model tracking design (finite-step Hurwitz invariance), "
+               "certificates, sampled-data verification, firmware header"};
+  app.require_subcommand(1);
+  Options o;
+  auto* paper = app.add_subcommand("paper", "Reproduce Section 5: A**, the augmentation chain, eps intervals, gains");
+  auto* an = app.add_subcommand("analyze", "Certify gains in continuous time and verify them as a sampled-data loop");
+  auto* sy = app.add_subcommand("synthesize", "Finite-step intervals + derivative-free search for sampled-data gains");
+  for (auto* sc : {paper, an, sy}) {
+    sc->add_option("--spec", o.spec, "plant spec (.toml or .json)")->capture_default_str();
+  }
+  for (auto* sc : {an, sy}) {
+    sc->add_option("--rate", o.rate, "sample rate in Hz (default: the spec's target.rate_hz)");
+    sc->add_option("--delay", o.delay, "command delay in samples, 0 or 1 (default: the spec's)");
+    sc->add_option("--json", o.json, "write a JSON report");
+    sc->add_option("--header", o.header, "write the firmware parameter header");
+    sc->add_flag("--no-min-rate", o.no_min_rate, "skip the minimum-stable-rate search");
+  }
+  an->add_option("--gains", o.gains, "F11,F12,...: n + r continuous-time gains, paper order")->required();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kBadInput;
+  }
+  Spec s;
+  try {
+    s = load_spec(o.spec);
+    if (o.rate == 0) o.rate = s.rate_hz;
+    if (o.delay < 0) o.delay = s.delay;
+    if (!(o.rate > 0) || !std::isfinite(o.rate)) throw BadInput("--rate: must be a positive number of Hz");
+    if (o.delay != 0 && o.delay != 1) throw BadInput("--delay: must be 0 or 1");
+    const Solvability sv = check_theorem2(s);
+    if (!sv.ok) throw SpecError("reference.d", sv.message);
+    std::cout << sv.message << "\n";
+  } catch (const SpecError& e) {
+    std::cerr << "imptrack-design: error: " << e.what() << "\n";
+    return kBadInput;
+  } catch (const BadInput& e) {
+    std::cerr << "imptrack-design: error: " << e.what() << "\n";
+    return kBadInput;
+  }
+  try {
+    const std::string prov_spec = "spec '" + s.name + "'";
+    if (paper->parsed()) {
+      const Chain ch = find_chain(s);
+      const auto names = gain_names(s);
+      const std::size_t N = s.n() + s.r();
+      std::cout << "augmented system (eq. 9): order n + r = " << N << "; A**(q) is " << N + 1 << " x " << N + 1 << "\n";
+      std::cout << "column transform T (signed permutation) / augmentation chain, core = degree-0 column:\n";
+      for (std::size_t k = 0; k < N; ++k) {
+        std::cout << "  degree " << k << ": " << (ch.sign[k] > 0 ? "+" : "-") << "d p/d " << names[static_cast<std::size_t>(ch.gain[k])]
+                  << (k == 0 ? "  (core)" : "  x eps" + std::to_string(k)) << "\n";
+      }
+      std::cout << "  degree " << N << ": a~(q)  x eps" << N << "\n";
+      std::vector<double> eps = s.paper_eps;
+      if (eps.empty()) throw SpecError("paper.eps", "missing: the paper subcommand needs the paper's eps values");
+      std::cout << "eps intervals over the whole box (eps_1..eps_{k-1} fixed at the paper's values):\n";
+      const auto iv = step_intervals(s, ch, eps);
+      print_intervals(s, iv);
+      const auto f = gains_from_eps(ch, eps);
+      std::cout << "gains from the paper's eps:";
+      for (std::size_t i = 0; i < N; ++i) std::cout << " " << names[i] << " " << g6(f[i]);
+      std::cout << "\n";
+      return 0;
+    }
+    if (an->parsed()) {
+      std::vector<double> f;
+      try {
+        f = parse_gains(o.gains, s.n() + s.r());
+      } catch (const BadInput& e) {
+        std::cerr << "imptrack-design: error: " << e.what() << "\n";
+        return kBadInput;
+      }
+      Json rep = analyze(s, f, o.rate, o.delay, !o.no_min_rate);
+      std::string hdr;
+      if (!o.header.empty()) hdr = make_header(s, f, o.rate, o.delay, "imptrack-design analyze --gains (" + prov_spec + ")");
+      if (!o.json.empty()) write_file(o.json, rep.dump(2) + "\n");
+      if (!o.header.empty()) write_file(o.header, hdr);
+      return 0;
+    }
+    if (sy->parsed()) {
+      const SynthResult sr = synthesize(s, o.rate, o.delay);
+      std::cout << sr.log;
+      std::cout << "synthesis: " << g6(sr.seconds) << " s, " << sr.evaluations << " objective evaluations\n";
+      Json rep = analyze(s, sr.f, o.rate, o.delay, !o.no_min_rate);
+      const Chain ch = find_chain(s);
+      std::cout << "eps intervals at the synthesized design (eps_1..eps_{k-1} fixed at its values):\n";
+      const auto iv = step_intervals(s, ch, sr.eps);
+      print_intervals(s, iv);
+      bool inside = true;
+      for (std::size_t k = 0; k < iv.size(); ++k) inside = inside && sr.eps[k] < iv[k].sup_grid;
+      std::cout << "synthesized eps inside the step intervals: " << (inside ? "yes" : "NO") << "\n";
+      double worst_e = 0, worst_u = 0, worst_ise = 0;
+      for (const auto& t : vertices_t(s)) {
+        const SimResult r = simulate(s, sr.f, t, 1.0 / o.rate, o.delay, s.sim_duration);
+        worst_e = std::max(worst_e, r.tail_max_e);
+        worst_u = std::max(worst_u, r.peak_u);
+        worst_ise = std::max(worst_ise, r.ise);
+      }
+      std::cout << "performance (linear sampled-data simulation, " << g6(s.sim_duration) << " s, all vertices): worst ISE "
+                << g6(worst_ise) << " m^2 s, worst max|e| over the last " << g6(s.tail_window) << " s " << g6(worst_e)
+                << " m, peak |u| " << g6(worst_u) << " V\n";
+      const double rho_req = std::exp(-s.min_decay_rate / o.rate);
+      const bool ok = rep["continuous"]["certified"].get<bool>() && rep["sampled"]["max_spectral_radius"].get<double>() <= rho_req &&
+                      worst_u <= s.u_limit && worst_e <= s.tail_error_limit;
+      std::cout << "requirements (certified, rho <= exp(-" << g6(s.min_decay_rate) << " T) = " << g6(rho_req)
+                << ", peak |u| <= " << g6(s.u_limit) << ", tail |e| <= " << g6(s.tail_error_limit) << "): "
+                << (ok ? "met" : "NOT MET") << "\n";
+      rep["synthesis"] = {{"optimiser", "NLopt LN_NELDERMEAD on log(eps), start from a pole-placement sweep"},
+                          {"objective", sr.objective},
+                          {"evaluations", sr.evaluations},
+                          {"seconds", sr.seconds},
+                          {"rho_required", rho_req},
+                          {"worst_ise", worst_ise},
+                          {"worst_tail_error", worst_e},
+                          {"peak_u", worst_u},
+                          {"requirements_met", ok},
+                          {"step_intervals", intervals_json(iv)}};
+      std::string hdr;
+      if (!o.header.empty()) {
+        char rate[32];
+        std::snprintf(rate, sizeof rate, "%g", o.rate);
+        hdr = make_header(s, sr.f, o.rate, o.delay,
+                          std::string("imptrack-design synthesize --rate ") + rate + " --delay " + std::to_string(o.delay) +
+                              " (" + prov_spec + ")");
+      }
+      if (!o.json.empty()) write_file(o.json, rep.dump(2) + "\n");
+      if (!o.header.empty()) write_file(o.header, hdr);
+      return ok ? 0 : 1;
+    }
+  } catch (const SpecError& e) {
+    std::cerr << "imptrack-design: error: " << e.what() << "\n";
+    return kBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "imptrack-design: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

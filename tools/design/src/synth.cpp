@@ -1,0 +1,377 @@
+// Synthesis (search inside the finite-step parameterisation) and the firmware header.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+
+#include <nlopt.hpp>
+
+#include "design.hpp"
+#include "imptrack/model/linear.hpp"
+
+namespace imptrack::design {
+
+namespace {
+
+struct Objective {
+  const Spec& s;
+  double ts;
+  int delay;
+  double rho_req;
+  std::vector<std::vector<double>> verts, grid3;
+  int evals = 0;
+
+  double operator()(const std::vector<double>& f) {
+    ++evals;
+    double worst_ct = -std::numeric_limits<double>::infinity();
+    for (const auto& t : verts) worst_ct = std::max(worst_ct, max_real_part(ct_closed_loop(s, f, t)));
+    if (!(worst_ct < 0)) return 1e6 + std::min(1e3, worst_ct);
+    double rho = 0;
+    for (const auto& t : grid3) rho = std::max(rho, spectral_radius(sd_closed_loop(s, f, t, ts, delay)));
+    if (!(rho < 1.0)) return 1e5 + std::min(1e3, rho);
+    double ise = 0, peak_u = 0, tail = 0;
+    for (const auto& t : verts) {
+      const SimResult r = simulate(s, f, t, ts, delay, s.sim_duration);
+      ise = std::max(ise, r.ise);
+      peak_u = std::max(peak_u, r.peak_u);
+      tail = std::max(tail, r.tail_max_e);
+    }
+    if (!std::isfinite(ise)) return 1e4;
+    double j = std::log10(std::max(ise, 1e-300));
+    if (rho > rho_req) j += 50.0 * (rho - rho_req) / (1.0 - rho_req);
+    const double u_cap = 0.9 * s.u_limit;
+    if (peak_u > u_cap) j += 20.0 * (peak_u / u_cap - 1.0);
+    const double tail_cap = 0.25 * s.tail_error_limit;
+    if (tail > tail_cap) j += 20.0 * (tail / tail_cap - 1.0);
+    return j;
+  }
+};
+
+// Gains placing the closed-loop poles at the nominal q (the polynomial is affine in f).
+bool place(const Spec& s, const std::vector<Poly>& cols, const std::vector<std::complex<double>>& poles,
+           std::vector<double>& f) {
+  const auto tn = s.nominal_t();
+  const std::size_t N = s.n() + s.r();
+  Eigen::VectorXcd c = Eigen::VectorXcd::Zero(static_cast<Eigen::Index>(N + 1));
+  c(0) = 1;
+  for (std::size_t k = 0; k < poles.size(); ++k) {
+    Eigen::VectorXcd nc = Eigen::VectorXcd::Zero(c.size());
+    for (Eigen::Index i = 0; i <= static_cast<Eigen::Index>(k); ++i) {
+      nc(i) += c(i);
+      nc(i + 1) -= poles[k] * c(i);
+    }
+    c = nc;
+  }
+  Eigen::MatrixXd g(N, N);
+  Eigen::VectorXd rhs(N);
+  for (std::size_t i = 0; i < N; ++i) {
+    rhs(static_cast<Eigen::Index>(i)) = c(static_cast<Eigen::Index>(i + 1)).real() - cols[0][i + 1].eval_mid(tn);
+    for (std::size_t j = 0; j < N; ++j) g(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = cols[j + 1][i + 1].eval_mid(tn);
+  }
+  for (Eigen::Index i = 0; i < g.rows(); ++i) {
+    const double sc = g.row(i).cwiseAbs().maxCoeff();
+    if (sc == 0) return false;
+    g.row(i) /= sc;
+    rhs(i) /= sc;
+  }
+  Eigen::FullPivLU<Eigen::MatrixXd> lu(g);
+  if (!lu.isInvertible()) return false;
+  const Eigen::VectorXd x = lu.solve(rhs);
+  f.assign(x.data(), x.data() + x.size());
+  return std::all_of(f.begin(), f.end(), [](double v) { return std::isfinite(v); });
+}
+
+}  // namespace
+
+SynthResult synthesize(const Spec& s, double rate_hz, int delay) {
+  const auto t0 = std::chrono::steady_clock::now();
+  SynthResult res;
+  std::ostringstream log;
+  const Chain ch = find_chain(s);
+  const double ts = 1.0 / rate_hz;
+  Objective obj{s, ts, delay, std::exp(-s.min_decay_rate * ts), vertices_t(s), {}, 0};
+  // 3-point grid per uncertain dimension (includes the vertices)
+  {
+    std::vector<std::size_t> act;
+    for (std::size_t i = 0; i < s.l(); ++i) {
+      if (s.params[i].hi > s.params[i].lo) act.push_back(i);
+    }
+    std::size_t total = 1;
+    for (std::size_t k = 0; k < act.size(); ++k) total *= 3;
+    for (std::size_t idx = 0; idx < total; ++idx) {
+      std::vector<double> t(s.l(), 0.0);
+      std::size_t rem = idx;
+      for (std::size_t k = 0; k < act.size(); ++k) {
+        t[act[k]] = static_cast<double>(rem % 3) / 2.0;
+        rem /= 3;
+      }
+      obj.grid3.push_back(t);
+    }
+  }
+  const auto cols = a_star_star(s);
+  // 1. deterministic start: pole placement at the nominal q over a sweep of patterns
+  const PlantAt pn = plant_at(s, s.nominal_t());
+  const Eigen::VectorXcd op = Eigen::EigenSolver<Eigen::MatrixXd>(pn.a, false).eigenvalues();
+  std::vector<double> best_f;
+  double best_j = std::numeric_limits<double>::infinity();
+  for (double lambda : {0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0, 50.0, 80.0}) {
+    for (double zeta : {0.0, 0.2, 0.4, 0.7}) {
+      std::vector<std::complex<double>> poles;
+      for (Eigen::Index i = 0; i < op.size(); ++i) {
+        const std::complex<double> p = op(i);
+        const double mag = std::abs(p);
+        if (mag < lambda) {
+          poles.emplace_back(-lambda, 0.0);
+        } else if (std::abs(p.imag()) < 1e-9 * mag) {
+          poles.emplace_back(-mag, 0.0);
+        } else {
+          const double z = std::max(zeta, -p.real() / mag);
+          poles.emplace_back(-z * mag, (p.imag() > 0 ? 1 : -1) * mag * std::sqrt(std::max(0.0, 1 - z * z)));
+        }
+      }
+      for (std::size_t i = 0; i < s.r(); ++i) poles.emplace_back(-lambda * (1.0 + 0.25 * static_cast<double>(i)), 0.0);
+      std::vector<double> f;
+      if (!place(s, cols, poles, f)) continue;
+      // the chain's sign pattern must hold (eps > 0)
+      const auto e = eps_from_gains(ch, f);
+      if (!std::all_of(e.begin(), e.end(), [](double v) { return v > 0 && std::isfinite(v); })) continue;
+      const double j = obj(f);
+      if (j < best_j) {
+        best_j = j;
+        best_f = f;
+      }
+    }
+  }
+  if (best_f.empty()) throw std::runtime_error("synthesize: no admissible starting point from pole placement");
+  log << "start (pole placement sweep): J = " << best_j << "\n";
+  // 2. Nelder-Mead (NLopt LN_NELDERMEAD) in log(eps)
+  const auto e0 = eps_from_gains(ch, best_f);
+  const std::size_t N = e0.size();
+  std::vector<double> x(N), lb(N), ub(N);
+  for (std::size_t i = 0; i < N; ++i) {
+    x[i] = std::log(e0[i]);
+    lb[i] = x[i] - 4.0;
+    ub[i] = x[i] + 4.0;
+  }
+  nlopt::opt opt(nlopt::LN_NELDERMEAD, static_cast<unsigned>(N));
+  opt.set_lower_bounds(lb);
+  opt.set_upper_bounds(ub);
+  opt.set_initial_step(std::vector<double>(N, 0.3));
+  opt.set_maxeval(300);
+  opt.set_ftol_abs(1e-5);
+  struct Ctx {
+    Objective* obj;
+    const Chain* ch;
+  } ctx{&obj, &ch};
+  opt.set_min_objective(
+      [](unsigned n, const double* xv, double*, void* data) -> double {
+        auto* c = static_cast<Ctx*>(data);
+        std::vector<double> e(n);
+        for (unsigned i = 0; i < n; ++i) e[i] = std::exp(xv[i]);
+        return (*c->obj)(gains_from_eps(*c->ch, e));
+      },
+      &ctx);
+  double jmin = best_j;
+  try {
+    opt.optimize(x, jmin);
+  } catch (const std::exception& ex) {
+    log << "nlopt stopped: " << ex.what() << "\n";
+  }
+  std::vector<double> e(N);
+  for (std::size_t i = 0; i < N; ++i) e[i] = std::exp(x[i]);
+  res.f = gains_from_eps(ch, e);
+  res.objective = obj(res.f);
+  if (res.objective > best_j) {  // never worse than the start
+    res.f = best_f;
+    res.objective = best_j;
+  }
+  res.eps = eps_from_gains(ch, res.f);
+  res.evaluations = obj.evals;
+  log << "Nelder-Mead: J = " << res.objective << " after " << obj.evals << " objective evaluations\n";
+  res.log = log.str();
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+// ---- header -----------------------------------------------------------------------------------
+namespace {
+std::string fmt_d(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  std::string s = buf;
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
+  return s;
+}
+std::string fmt_f(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(static_cast<float>(v)));
+  std::string s = buf;
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
+  return s + "f";
+}
+double pow2_ceil(double v) { return std::ldexp(1.0, static_cast<int>(std::ceil(std::log2(v)))); }
+long long to_raw(double v, int frac) {
+  const double sc = std::ldexp(v, frac);
+  if (sc >= 2147483647.0) return 2147483647LL;
+  if (sc <= -2147483648.0) return -2147483648LL;
+  return std::llround(sc);  // ties away from zero, as Fixed::from_double
+}
+std::string raw_lit(long long r) {
+  if (r == -2147483648LL) return "INT32_MIN";
+  return std::to_string(r);
+}
+}  // namespace
+
+std::string make_header(const Spec& s, const std::vector<double>& f, double rate_hz, int delay,
+                        const std::string& provenance) {
+  const std::size_t n = s.n(), r = s.r();
+  const double ts = 1.0 / rate_hz;
+  const auto ri = static_cast<Eigen::Index>(r);
+  Eigen::VectorXd d(ri), f1(ri);
+  for (Eigen::Index i = 0; i < ri; ++i) {
+    d(i) = s.ref_d[static_cast<std::size_t>(i)];
+    f1(i) = f[static_cast<std::size_t>(i)];
+  }
+  const model::Compensator comp = model::compensator(d, f1);
+  Eigen::MatrixXd phi, gam;
+  zoh_balanced(comp.ac, comp.bc, ts, phi, gam);
+  std::vector<double> f2(f.begin() + static_cast<long>(r), f.end());
+
+  // ---- range analysis
+  std::vector<double> sx(n);
+  for (std::size_t j = 0; j < n; ++j) sx[j] = pow2_ceil(s.state_range[j]);
+  const double sy = pow2_ceil(2.0 * s.output_range);  // e = y - y_r shares the scale of y
+  const double su = pow2_ceil(s.u_limit);
+  std::vector<double> xc_sim(r, 0.0);
+  for (const auto& t : vertices_t(s)) {
+    const SimResult sr = simulate(s, f, t, ts, delay, s.sim_duration);
+    for (std::size_t i = 0; i < r; ++i) xc_sim[i] = std::max(xc_sim[i], sr.peak_xc[i]);
+  }
+  double fx = 0;
+  for (std::size_t j = 0; j < n; ++j) fx += std::abs(f2[j]) * s.state_range[j];
+  std::vector<double> xc_range(r), sc(r);
+  for (std::size_t i = 0; i < r; ++i) {
+    xc_range[i] = 4.0 * xc_sim[i];
+    if (i == 0) xc_range[i] = std::max(xc_range[i], s.u_limit + fx);  // bumpless enable sets x_c1
+    if (!(xc_range[i] > 0)) xc_range[i] = 1.0;
+    sc[i] = pow2_ceil(xc_range[i]);
+  }
+  // scaled coefficients
+  std::vector<std::vector<double>> phis(r, std::vector<double>(r));
+  std::vector<double> gams(r), ccs(r), f2s(n);
+  double cmax = 0;
+  for (std::size_t i = 0; i < r; ++i) {
+    for (std::size_t j = 0; j < r; ++j) {
+      phis[i][j] = phi(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) * sc[j] / sc[i];
+      cmax = std::max(cmax, std::abs(phis[i][j]));
+    }
+    gams[i] = gam(static_cast<Eigen::Index>(i), 0) * sy / sc[i];
+    ccs[i] = comp.cc(static_cast<Eigen::Index>(i)) * sc[i] / su;
+    cmax = std::max({cmax, std::abs(gams[i]), std::abs(ccs[i])});
+  }
+  for (std::size_t j = 0; j < n; ++j) {
+    f2s[j] = f2[j] * sx[j] / su;
+    cmax = std::max(cmax, std::abs(f2s[j]));
+  }
+  const int qc = std::min(30, 30 - std::max(0, static_cast<int>(std::ceil(std::log2(cmax)))));
+  // bounds of every dot product in scaled units (signals are within +-1 scaled by construction)
+  const double e_s = 2.0 * s.output_range / sy;
+  double bu = 0;
+  for (std::size_t i = 0; i < r; ++i) bu += std::abs(ccs[i]) * xc_range[i] / sc[i];
+  for (std::size_t j = 0; j < n; ++j) bu += std::abs(f2s[j]) * s.state_range[j] / sx[j];
+  double bxc = 0;
+  for (std::size_t i = 0; i < r; ++i) {
+    double b = std::abs(gams[i]) * e_s;
+    for (std::size_t j = 0; j < r; ++j) b += std::abs(phis[i][j]) * xc_range[j] / sc[j];
+    bxc = std::max(bxc, b);
+  }
+  const double bmax = std::max({bu, bxc, 2.0, e_s});
+  const int qv = std::clamp(30 - static_cast<int>(std::ceil(std::log2(bmax))), 0, 30);
+
+  std::ostringstream o;
+  const std::string ns = "hydraulic_1khz";
+  o << "// firmware/include/imptrack/params/" << ns << ".hpp  -- GENERATED by imptrack-design, do not edit\n";
+  o << "// Source: " << provenance << "\n";
+  o << "// Spec '" << s.name << "': n = " << n << ", r = " << r << ", rate " << fmt_d(rate_hz) << " Hz, delay "
+    << delay << " sample(s), command limit +-" << fmt_d(s.u_limit) << ".\n";
+  o << "// Discretisation: compensator (A_c, b_c) of eq. 13 by exact zero-order hold over T = " << fmt_d(ts)
+    << " s\n// (internal-model eigenvalues exactly exp(lambda T)); f_2 is applied unchanged.\n";
+  o << "//\n// Fixed-point range analysis (assumed signal ranges, physical units):\n";
+  for (std::size_t j = 0; j < n; ++j) {
+    o << "//   |" << s.states[j] << "| <= " << fmt_d(s.state_range[j]) << "  (scale 2^" << std::ilogb(sx[j]) << ")\n";
+  }
+  o << "//   |y|, |y_r| <= " << fmt_d(s.output_range) << ", so |e| <= " << fmt_d(2 * s.output_range) << "  (scale 2^"
+    << std::ilogb(sy) << ")\n";
+  o << "//   |u| <= " << fmt_d(s.u_limit) << " after saturation (scale 2^" << std::ilogb(su) << ")\n";
+  for (std::size_t i = 0; i < r; ++i) {
+    o << "//   |x_c" << i + 1 << "| <= " << fmt_d(xc_range[i]) << "  (4 x simulated peak " << fmt_d(xc_sim[i])
+      << (i == 0 ? "; at least u_limit + sum |f_2j| range_j for the bumpless enable" : "") << "; scale 2^"
+      << std::ilogb(sc[i]) << ")\n";
+  }
+  o << "// Scaled signals are within +-1. Largest scaled coefficient " << fmt_d(cmax) << " -> coefficients Q" << qc
+    << " (range +-2^" << 31 - qc << ").\n";
+  o << "// Largest dot-product bound (scaled): u_lin " << fmt_d(bu) << ", x_c update " << fmt_d(bxc) << " -> values Q"
+    << qv << " (range +-2^" << 31 - qv << ", margin x" << fmt_d(std::ldexp(1.0, 31 - qv) / bmax) << ");\n";
+  o << "// int64 accumulators Q" << qv + qc << " stay below 2^" << std::fixed;
+  o.precision(1);
+  o << std::log2(bmax) + qv + qc << " < 2^62.\n";
+  o.unsetf(std::ios::fixed);
+  o.precision(6);
+  o << "#pragma once\n\n#include <cstddef>\n#include <cstdint>\n\n#include \"imptrack/controller.hpp\"\n#include \"imptrack/fixed.hpp\"\n#include \"imptrack/scaling.hpp\"\n\n";
+  o << "namespace imptrack::params::" << ns << " {\n\n";
+  o << "inline constexpr std::size_t kN = " << n << ", kR = " << r << ";\n";
+  o << "inline constexpr double kRateHz = " << fmt_d(rate_hz) << ";\n";
+  o << "inline constexpr int kDelaySamples = " << delay << ";\n";
+  o << "// Continuous-time gains, paper order (f_1,1 .. f_1,r, f_2,1 .. f_2,n).\n";
+  o << "inline constexpr double kGains[" << n + r << "] = {";
+  for (std::size_t i = 0; i < f.size(); ++i) o << (i ? ", " : "") << fmt_d(f[i]);
+  o << "};\n\n";
+  auto emit = [&](const std::string& type, const std::string& name, auto fmt) {
+    o << "inline constexpr ControllerParams<" << type << ", " << type << ", " << n << ", " << r << "> " << name
+      << "{\n    {";
+    for (std::size_t i = 0; i < r; ++i) {
+      o << (i ? ", " : "") << "{";
+      for (std::size_t j = 0; j < r; ++j) o << (j ? ", " : "") << fmt(phi(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)));
+      o << "}";
+    }
+    o << "},\n    {";
+    for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << fmt(gam(static_cast<Eigen::Index>(i), 0));
+    o << "},\n    {";
+    for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << fmt(comp.cc(static_cast<Eigen::Index>(i)));
+    o << "},\n    {";
+    for (std::size_t j = 0; j < n; ++j) o << (j ? ", " : "") << fmt(f2[j]);
+    o << "},\n    " << fmt(-s.u_limit) << ",\n    " << fmt(s.u_limit) << "};\n\n";
+  };
+  o << "// Physical units.\n";
+  emit("double", "kDouble", fmt_d);
+  emit("float", "kFloat", fmt_f);
+  o << "using FixedValue = Fixed<" << qv << ">;\nusing FixedCoef = Fixed<" << qc << ">;\n\n";
+  o << "// physical = scale * scaled (powers of two).\ninline constexpr Scaling<" << n << ", " << r
+    << "> kFixedScaling{\n    {";
+  for (std::size_t j = 0; j < n; ++j) o << (j ? ", " : "") << fmt_d(sx[j]);
+  o << "},\n    " << fmt_d(sy) << ",\n    " << fmt_d(su) << ",\n    {";
+  for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << fmt_d(sc[i]);
+  o << "}};\n\n";
+  o << "// Equal to convert_params<FixedValue, FixedCoef>(kDouble, kFixedScaling).\n";
+  o << "inline constexpr ControllerParams<FixedValue, FixedCoef, " << n << ", " << r << "> kFixed{\n    {";
+  auto c = [&](double v) { return "FixedCoef::from_raw(" + raw_lit(to_raw(v, qc)) + ")"; };
+  for (std::size_t i = 0; i < r; ++i) {
+    o << (i ? ", " : "") << "{";
+    for (std::size_t j = 0; j < r; ++j) o << (j ? ", " : "") << c(phis[i][j]);
+    o << "}";
+  }
+  o << "},\n    {";
+  for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << c(gams[i]);
+  o << "},\n    {";
+  for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << c(ccs[i]);
+  o << "},\n    {";
+  for (std::size_t j = 0; j < n; ++j) o << (j ? ", " : "") << c(f2s[j]);
+  o << "},\n    FixedValue::from_raw(" << raw_lit(to_raw(-s.u_limit / su, qv)) << "),\n    FixedValue::from_raw("
+    << raw_lit(to_raw(s.u_limit / su, qv)) << ")};\n\n";
+  o << "}  // namespace imptrack::params::" << ns << "\n";
+  return o.str();
+}
+
+}  // namespace imptrack::design
