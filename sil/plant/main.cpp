@@ -143,7 +143,8 @@ int main(int argc, char** argv) {
   std::string list_spec;
   app.add_option("--list", list_spec,
                  "print scenarios as NAME=beta,ktp,kf lines and exit: paper | vertices | "
-                 "min | nominal | max | random:N:SEED (uniform over the box, deterministic)");
+                 "paper | vertices | min | nominal | max | v0..v7, comma-separated, or random:N:SEED "
+                 "(uniform over the box, deterministic)");
   CLI11_PARSE(app, argc, argv);
 
   if (!list_spec.empty()) {
@@ -166,8 +167,13 @@ int main(int argc, char** argv) {
                          box.lo.kf + c * (box.hi.kf - box.lo.kf)}});
       }
     } else {
-      list = model::named_scenarios(list_spec);
-      if (list.empty()) usage_error("--list: unknown scenario set: " + list_spec);
+      std::stringstream names(list_spec);  // a comma-separated list of sets
+      std::string one;
+      while (std::getline(names, one, ',')) {
+        const auto part = model::named_scenarios(one);
+        if (part.empty()) usage_error("--list: unknown scenario set: " + one);
+        list.insert(list.end(), part.begin(), part.end());
+      }
     }
     for (const auto& sc : list) {
       std::printf("%s=%.17g,%.17g,%.17g\n", sc.name.c_str(), sc.q.beta, sc.q.ktp, sc.q.kf);

@@ -62,8 +62,23 @@ grep -q 'timed out' "$out/run2.stderr" && pass "timeout reported" || fail "timeo
 grep -q "nosuchcan9" "$out/run4.stderr" && pass "missing interface named in the error" || fail "$(cat "$out/run4.stderr")"
 "$wv" --frobnicate -- true 2> /dev/null; expect_rc 125 $? "unknown option"
 
-# 4. A VM that cannot boot: clear error naming the console log, no hang.
-if command -v qemu-system-x86_64 > /dev/null; then
+# 4. Where the kernel has CAN (netns backend): the native backend creates and removes a
+#    missing interface, and --bus uses an existing one as is.
+if [[ $backend == netns && $(id -u) == 0 ]]; then
+  "$wv" --quiet --backend native --ifaces wvtest7 -- sh -c 'ip -o link show wvtest7 > /dev/null && echo "$IMPTRACK_BUS_BACKEND"' > native.txt
+  expect_rc 0 $? "native backend creates a missing vcan"
+  grep -qx native native.txt && pass "native: IMPTRACK_BUS_BACKEND=native" || fail "native env: $(cat native.txt)"
+  ip link show wvtest7 > /dev/null 2>&1 && { fail "native backend left wvtest7 behind"; ip link del wvtest7; } || pass "native backend removed what it created"
+  ip link add dev wvtest8 type vcan && ip link set wvtest8 up
+  "$wv" --quiet --bus wvtest8 -- sh -c 'echo "$IMPTRACK_BUS $IMPTRACK_BUS_BACKEND"' > bus.txt
+  expect_rc 0 $? "--bus on an existing interface"
+  grep -qx "wvtest8 native" bus.txt && pass "--bus: interface used as is" || fail "--bus env: $(cat bus.txt)"
+  ip link show wvtest8 > /dev/null 2>&1 && pass "--bus left the interface alone" || fail "--bus removed the interface"
+  ip link del wvtest8 2> /dev/null
+fi
+
+# 5. A VM that cannot boot: clear error naming the console log, no hang.
+if [[ ${IMPTRACK_SELFTEST_NO_VM:-0} != 1 ]] && command -v qemu-system-x86_64 > /dev/null; then
   t0=$(date +%s)
   IMPTRACK_VM_BOOT_TIMEOUT=1 "$wv" --backend vm --quiet --console-log "$out/boot-timeout.log" -- true 2> "$out/run5.stderr"
   rc=$?
@@ -79,6 +94,16 @@ if command -v qemu-system-x86_64 > /dev/null; then
   expect_rc 125 "$rc" "unbootable kernel ($((t1 - t0)) s)"
   grep -q "console log" "$out/run6.stderr" && pass "unbootable kernel points to the console log" \
     || fail "unbootable kernel message: $(cat "$out/run6.stderr")"
+fi
+
+# 6. Where the host has no CAN (vm backend): run this self-test again inside the VM, whose
+#    kernel has CAN, so that the netns and native backends are exercised for real too.
+if [[ $backend == vm && ${IMPTRACK_SELFTEST_NO_VM:-0} != 1 ]]; then
+  echo "---- nested: the same self-test inside the VM (netns and native backends)"
+  IMPTRACK_SELFTEST_NO_VM=1 "$wv" --quiet --backend vm --rw "$out" --timeout 300 -- "$0" "$wv" "$out/nested" 2>&1 | sed 's/^/  | /'
+  rc=${PIPESTATUS[0]}
+  expect_rc 0 "$rc" "nested self-test in the VM"
+  grep -q 'backend netns' "$out/nested/run1.stderr" 2> /dev/null && pass "nested run used the netns backend" || fail "nested backend: $(cat "$out/nested/run1.stderr" 2> /dev/null)"
 fi
 
 echo "with-vcan self-test: $fails failure(s) (backend $backend)"

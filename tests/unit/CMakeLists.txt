@@ -7,3 +7,4 @@ imptrack_add_test(test_model.cpp LABEL unit LIBS imptrack::model)
 imptrack_add_test(test_protocol.cpp LABEL unit LIBS imptrack::firmware)
 target_compile_definitions(test_protocol PRIVATE
   IMPTRACK_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/imptrack.dbc")
+imptrack_add_test(test_e2e.cpp LABEL unit LIBS imptrack::firmware)

@@ -142,12 +142,53 @@ std::vector<Poly> a_star_star(const Spec& s) {
   return cols;
 }
 
+namespace {
+// Flattened polynomial for fast natural interval extension over boxes inside [0,1]^l (all
+// variables are non-negative there, so t^k over [lo, hi] is [lo^k, hi^k] with outward rounding).
+struct Flat {
+  std::size_t l = 0;
+  int maxdeg = 0;
+  std::vector<int> exps;  // nterms x l
+  std::vector<Interval> coef;
+  explicit Flat(const MPoly& p) : l(p.nvars()) {
+    for (const auto& [e, c] : p.terms()) {
+      for (std::size_t i = 0; i < l; ++i) {
+        exps.push_back(e[i]);
+        maxdeg = std::max(maxdeg, e[i]);
+      }
+      coef.push_back(c);
+    }
+  }
+  Interval range(const std::vector<std::vector<Interval>>& pw) const {
+    Interval s(0.0);
+    for (std::size_t k = 0; k < coef.size(); ++k) {
+      Interval m = coef[k];
+      for (std::size_t i = 0; i < l; ++i) {
+        const int e = exps[k * l + i];
+        if (e) m *= pw[i][static_cast<std::size_t>(e)];
+      }
+      s += m;
+    }
+    return s;
+  }
+};
+}  // namespace
+
 Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<std::string>& names,
                            const std::vector<bool>& active, long max_boxes) {
   Certificate cert;
   const std::size_t l = active.size();
   const std::size_t nc = conds.size();
+  std::vector<Flat> flat;
+  int maxdeg = 1;
+  for (const auto& c : conds) {
+    flat.emplace_back(c);
+    maxdeg = std::max(maxdeg, flat.back().maxdeg);
+  }
   std::vector<double> centre(l, 0.5);
+  for (std::size_t i = 0; i < l; ++i) {
+    if (!active[i]) centre[i] = 0.0;
+  }
   std::vector<double> scale(nc);
   for (std::size_t k = 0; k < nc; ++k) scale[k] = std::max(std::abs(conds[k].eval_mid(centre)), 1e-300);
   cert.min_rel_lower = std::numeric_limits<double>::infinity();
@@ -161,6 +202,8 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
     if (!active[i]) hi0[i] = 0.0;
   }
   queue.push_back({lo0, hi0, std::vector<char>(nc, 1)});
+  std::vector<std::vector<Interval>> pw(l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
+  std::vector<std::vector<Interval>> pm(l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
   while (!queue.empty()) {
     if (cert.boxes >= max_boxes) {
       cert.budget_exhausted = true;
@@ -173,12 +216,16 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
     for (std::size_t i = 0; i < l; ++i) {
       w[i] = b.hi[i] - b.lo[i];
       mid[i] = 0.5 * (b.lo[i] + b.hi[i]);
+      const Interval x(b.lo[i], b.hi[i]), xm(mid[i]);
+      for (int k = 1; k <= maxdeg; ++k) {
+        pw[i][static_cast<std::size_t>(k)] = pw[i][static_cast<std::size_t>(k - 1)] * x;
+        pm[i][static_cast<std::size_t>(k)] = pm[i][static_cast<std::size_t>(k - 1)] * xm;
+      }
     }
     bool all = true;
     for (std::size_t k = 0; k < nc; ++k) {
       if (!b.todo[k]) continue;
-      const MPoly sub = conds[k].substitute(b.lo, w);
-      const Interval rg = sub.range_unit_box();
+      const Interval rg = flat[k].range(pw);
       if (rg.lower() > 0) {
         b.todo[k] = 0;
         const double rel = rg.lower() / scale[k];
@@ -188,7 +235,7 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
         }
         continue;
       }
-      const Interval at_mid = conds[k].eval(mid);
+      const Interval at_mid = flat[k].range(pm);
       if (at_mid.upper() <= 0) {
         cert.counter_t = mid;
         cert.failed_condition = names[k];
@@ -551,7 +598,7 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
         names.push_back("a0");
         auto act2 = act;
         act2.push_back(true);
-        const Certificate ce = prove_positive(conds, names, act2, 3000);
+        const Certificate ce = prove_positive(conds, names, act2, 20000);
         si.boxes += ce.boxes;
         if (ce.certified) {
           si.certified = true;

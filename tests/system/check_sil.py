@@ -1,0 +1,125 @@
+#!/usr/bin/python3
+"""Assertions on SIL outputs (used by sil_e2e.sh). Exits non-zero with a message per failure.
+
+  check_sil.py box DIR          lockstep requirements per scenario + candump pairing
+  check_sil.py same A.csv B.csv byte-identical files
+  check_sil.py realtime DIR HZ  SENSOR and COMMAND at the control rate in the candump log
+"""
+import glob
+import json
+import os
+import sys
+
+MAX_ERROR_M = 20e-6
+MAX_VOLTAGE_V = 10.0
+SENSOR, COMMAND = 0x101, 0x180
+
+failures = []
+
+
+def fail(msg):
+    failures.append(msg)
+    print("FAIL:", msg)
+
+
+def read_log(path):
+    """(timestamp, id, data bytes) of every data frame in a candump -L log."""
+    frames = []
+    with open(path) as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) != 3 or "#" not in parts[2]:
+                continue
+            ident, data = parts[2].split("#", 1)
+            frames.append((float(parts[0].strip("()")), int(ident, 16), bytes.fromhex(data)))
+    return frames
+
+
+def box(d):
+    summaries = sorted(glob.glob(os.path.join(d, "*.plant.json")))
+    if not summaries:
+        fail(f"no scenario summaries in {d}")
+    total_steps = 0
+    for path in summaries:
+        s = json.load(open(path))
+        n = s["name"]
+        total_steps += s["steps"]
+        print(f"{n:8s} steps {s['steps']} max|e| {s['max_abs_error_m_last_10s']:.3e} m "
+              f"peak|u| {s['peak_abs_voltage_v']:.3f} V matched {s['commands_matched']}")
+        if s["steps"] != s["steps_requested"]:
+            fail(f"{n}: ran {s['steps']} of {s['steps_requested']} steps")
+        if not s["max_abs_error_m_last_10s"] <= MAX_ERROR_M:
+            fail(f"{n}: max |e| over the last 10 s {s['max_abs_error_m_last_10s']:.3e} m > 20 um")
+        if not s["peak_abs_voltage_v"] <= MAX_VOLTAGE_V:
+            fail(f"{n}: peak |u| {s['peak_abs_voltage_v']:.3f} V > 10 V")
+        if s["commands_matched"] != s["steps"] or s["commands_unmatched"] or s["command_bad_frames"]:
+            fail(f"{n}: {s['commands_matched']} matched, {s['commands_unmatched']} unmatched, "
+                 f"{s['command_bad_frames']} bad commands for {s['steps']} sensor frames")
+        fw = os.path.join(d, n + ".fw.json")
+        if os.path.exists(fw):
+            f = json.load(open(fw))
+            if f["commands"] != f["sensor_ok"] or f["crc_errors"] or f["wrong_length"]:
+                fail(f"{n}: firmware answered {f['commands']} of {f['sensor_ok']} sensors, "
+                     f"{f['crc_errors']} CRC errors")
+        else:
+            fail(f"{n}: firmware stats missing")
+    # Every SENSOR frame on the bus answered by exactly one COMMAND carrying its counter,
+    # before the next SENSOR (lockstep).
+    frames = read_log(os.path.join(d, "candump.log"))
+    sensors = [f for f in frames if f[1] == SENSOR]
+    commands = [f for f in frames if f[1] == COMMAND]
+    print(f"candump: {len(frames)} frames, {len(sensors)} SENSOR, {len(commands)} COMMAND")
+    if len(sensors) != total_steps or len(commands) != total_steps:
+        fail(f"candump log has {len(sensors)} SENSOR and {len(commands)} COMMAND frames, "
+             f"expected {total_steps} each")
+    pending = None
+    bad_pairs = 0
+    for _, ident, data in frames:
+        if ident == SENSOR:
+            if pending is not None:
+                bad_pairs += 1  # previous sensor never answered
+            pending = (data[1] & 0x0F)
+        elif ident == COMMAND:
+            echoed = (data[1] >> 4) & 0x0F
+            if pending is None or echoed != pending:
+                bad_pairs += 1
+            pending = None
+    if bad_pairs:
+        fail(f"{bad_pairs} SENSOR frames not answered by exactly one matching COMMAND")
+
+
+def same(a, b):
+    da, db = open(a, "rb").read(), open(b, "rb").read()
+    print(f"{a}: {len(da)} bytes, {b}: {len(db)} bytes")
+    if not da:
+        fail(f"{a} is empty")
+    if da != db:
+        fail("the two lockstep runs differ")
+
+
+def realtime(d, hz):
+    frames = read_log(os.path.join(d, "candump.log"))
+    for ident in (SENSOR, COMMAND):
+        t = [f[0] for f in frames if f[1] == ident]
+        if len(t) < 100:
+            fail(f"0x{ident:x}: only {len(t)} frames")
+            continue
+        rate = (len(t) - 1) / (t[-1] - t[0])
+        print(f"0x{ident:x}: {len(t)} frames, mean rate {rate:.1f} Hz")
+        if abs(rate - hz) > 0.05 * hz:
+            fail(f"0x{ident:x}: mean rate {rate:.1f} Hz is not within 5 % of {hz} Hz")
+
+
+if __name__ == "__main__":
+    mode = sys.argv[1]
+    if mode == "box":
+        box(sys.argv[2])
+    elif mode == "same":
+        same(sys.argv[2], sys.argv[3])
+    elif mode == "realtime":
+        realtime(sys.argv[2], float(sys.argv[3]))
+    else:
+        sys.exit(f"unknown mode {mode}")
+    if failures:
+        sys.exit(f"{len(failures)} check(s) failed")
+    print("all checks passed")
