@@ -1,6 +1,7 @@
-// Instantiates the controller for every scalar type under the firmware compile rules
+// Instantiates the controller and the axis application for every scalar type under the firmware compile rules
 // (see tools/cmake/ImptrackFirmwareRules.cmake): if the core ever needed exceptions, RTTI, an
 // implicit float-to-double promotion or a narrowing conversion, this file would stop compiling.
+#include "imptrack/app/axis.hpp"
 #include "imptrack/controller.hpp"
 #include "imptrack/fixed.hpp"
 
@@ -11,5 +12,9 @@ template class Controller<float, float, 3, 2>;
 template class Controller<Fixed<24>, Fixed<27>, 3, 2>;
 template class Controller<float, float, 1, 1>;
 template class Controller<Fixed<20>, Fixed<30>, 4, 3>;
+
+template class app::Axis<double, double>;
+template class app::Axis<float, float>;
+template class app::Axis<Fixed<24>, Fixed<29>>;
 
 }  // namespace imptrack

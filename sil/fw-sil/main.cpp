@@ -80,7 +80,7 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
   }
 
   std::uint64_t send_errors = 0, rx_errors = 0, cycles = 0, cycles_without_sensor = 0;
-  std::uint64_t error_frames = 0;
+  std::uint64_t error_frames = 0, overruns = 0;
   imptrack::protocol::Payload out{};
   const std::int64_t period_ns = static_cast<std::int64_t>(1e9 / opt.rate_hz + 0.5);
   std::int64_t last_rx_ns = hal::monotonic_ns();
@@ -143,9 +143,7 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
                            : INT64_MAX;
     while (!g_stop.load() && hal::monotonic_ns() < end_ns) {
       (void)timer.wait();
-      bool have_command = false;
-      imptrack::protocol::Payload newest{};
-      for (;;) {  // drain: answer only the newest SENSOR of this cycle
+      for (;;) {  // drain: the newest SENSOR and REFERENCE of this period count
         hal::CanFrame f;
         hal::RxInfo info;
         const hal::Status s = port.receive(f, info, 0);
@@ -155,20 +153,23 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
           break;
         }
         last_rx_ns = hal::monotonic_ns();
-        if (handle(f)) {
-          have_command = true;
-          std::memcpy(newest, out, sizeof newest);
+        if (f.error) {
+          ++error_frames;
+          continue;
         }
+        axis.receive(f.id, f.data.data(), f.len);
       }
       ++cycles;
-      if (have_command) {
-        send_payload(port, imptrack::protocol::CommandMsg::kId, newest, send_errors);
+      axis.set_overruns(static_cast<std::uint32_t>(timer.overruns()));
+      if (axis.cycle(out)) {
+        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
       } else {
         ++cycles_without_sensor;
       }
       heartbeat();
       if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
     }
+    overruns = timer.overruns();
   }
 
   const auto& c = axis.counters();
@@ -183,6 +184,15 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
                       {"wrong_length", c.wrong_length},
                       {"foreign_ids", c.foreign_ids},
                       {"reference_stale", c.reference_stale},
+                      {"sensor_lost", c.sensor_lost},
+                      {"sensor_repeated", c.sensor_repeated},
+                      {"no_new_data", c.no_new_data},
+                      {"implausible", c.implausible},
+                      {"safe_state_entries", c.safe_state_entries},
+                      {"recoveries", c.recoveries},
+                      {"final_state", static_cast<int>(axis.state())},
+                      {"fault_code", static_cast<int>(axis.fault())},
+                      {"overruns", overruns},
                       {"saturated_steps", c.saturated},
                       {"send_errors", send_errors},
                       {"rx_errors", rx_errors},

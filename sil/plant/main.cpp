@@ -55,6 +55,8 @@ struct Options {
   double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;
   double window_s = 10.0;
   int substeps = 10;
+  std::string on_command_loss = "zero";  // realtime: hold | zero
+  int command_loss_periods = 5;
 };
 
 [[noreturn]] void usage_error(const std::string& msg) {
@@ -100,6 +102,9 @@ struct Stats {
   long foreign_frames = 0;
   long timeouts = 0;             // lockstep: COMMAND(k) missing after the timeout
   long send_failures = 0;
+  long fault_resets = 0;         // supervisor role: EnableRequest pulses after a firmware fault
+  long command_loss_events = 0;  // realtime: reactions to missing commands
+  long fw_fault_commands = 0;    // COMMAND frames reporting the Fault state
   double max_abs_error_window = 0.0, sum_sq_window = 0.0;
   long n_window = 0;
   double peak_abs_u = 0.0;
@@ -138,6 +143,14 @@ int main(int argc, char** argv) {
   app.add_option("--noise-position", o.noise_position, "sensor noise std, m");
   app.add_option("--noise-velocity", o.noise_velocity, "sensor noise std, m/s");
   app.add_option("--noise-pressure", o.noise_pressure, "sensor noise std, Pa");
+  app.add_option("--on-command-loss", o.on_command_loss,
+                 "realtime: reaction when no valid COMMAND arrived for --command-loss-periods: "
+                 "hold the last command, or zero (the valve's spring-centred null)")
+      ->check(CLI::IsMember({"hold", "zero"}))
+      ->capture_default_str();
+  app.add_option("--command-loss-periods", o.command_loss_periods,
+                 "realtime: periods without a valid COMMAND before the reaction")
+      ->capture_default_str();
   app.add_option("--window", o.window_s, "error statistics over the last window, s")
       ->capture_default_str();
   std::string list_spec;
@@ -232,6 +245,12 @@ int main(int argc, char** argv) {
   double u_applied = 0.0;  // held command acting now
   double u_next = 0.0;     // delay 1: the command that acts from the next step
   std::uint8_t counter = 0;
+  // Supervisor role: after the firmware reports a fault, pulse EnableRequest low for one cycle
+  // (a fault reset, rising edge) every kResetEvery cycles until it runs again.
+  constexpr long kResetEvery = 50;
+  int fw_state = -1;
+  long since_reset = kResetEvery;
+  long periods_without_command = 0;
 
   hal::PeriodicTimer timer;
   if (o.realtime) {
@@ -253,6 +272,8 @@ int main(int argc, char** argv) {
       return false;
     }
     ++st.command_frames;
+    fw_state = static_cast<int>(c.state);
+    if (c.state == proto::ControllerState::kFault) ++st.fw_fault_commands;
     return true;
   };
   auto clamp_u = [&](double u) { return std::fmax(-o.u_limit, std::fmin(o.u_limit, u)); };
@@ -285,7 +306,15 @@ int main(int argc, char** argv) {
     proto::ReferenceMsg ref;
     ref.counter = counter;
     ref.position_ref = proto::ReferenceMsg::kPositionRef.to_raw(yr);
-    ref.enable_request = true;
+    bool pulse = false;
+    if (fw_state == static_cast<int>(proto::ControllerState::kFault) && since_reset >= kResetEvery) {
+      pulse = true;
+      since_reset = 0;
+      ++st.fault_resets;
+      std::fprintf(stderr, "imptrack-plant: step %ld: firmware reports a fault; fault reset\n", k);
+    }
+    ++since_reset;
+    ref.enable_request = !pulse;
     proto::SensorMsg sen;
     sen.counter = counter;
     sen.position = proto::SensorMsg::kPosition.to_raw(x(0) + o.noise_position * gauss(rng));
@@ -373,6 +402,17 @@ int main(int argc, char** argv) {
         st.peak_abs_u = std::fmax(st.peak_abs_u, std::fabs(u_applied));
         if (!std::isnan(u_cmd)) u_applied = u_cmd;
       }
+      if (std::isnan(u_cmd)) {
+        if (++periods_without_command == o.command_loss_periods) {
+          ++st.command_loss_events;
+          std::fprintf(stderr, "imptrack-plant: step %ld: no valid COMMAND for %d periods: %s\n", k,
+                       o.command_loss_periods,
+                       o.on_command_loss == "zero" ? "valve to 0 V" : "holding the last command");
+          if (o.on_command_loss == "zero") u_applied = 0.0;
+        }
+      } else {
+        periods_without_command = 0;
+      }
       (void)timer.wait();
     }
     ++st.steps;
@@ -399,6 +439,9 @@ int main(int argc, char** argv) {
       {"foreign_frames", st.foreign_frames},
       {"command_timeouts", st.timeouts},
       {"send_failures", st.send_failures},
+      {"fault_resets", st.fault_resets},
+      {"command_loss_events", st.command_loss_events},
+      {"fw_fault_commands", st.fw_fault_commands},
       {"kernel_drops", port.stats().rx_kernel_drops}};
   if (!o.summary_path.empty()) std::ofstream(o.summary_path) << j.dump(2) << "\n";
   std::fprintf(stderr, "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e m, peak |u| = %.3f V\n",

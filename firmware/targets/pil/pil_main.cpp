@@ -1,7 +1,12 @@
 // The PIL image: the cross-built controller, fed a recorded input sequence through the target
-// HAL backend (semihosting), writing the command sequence back. tests/pil compares the output
-// with the host build bit for bit; tools/mcu-report counts the instructions between the
-// imptrack_pil_* labels below in a QEMU execution trace.
+// HAL backend (semihosting), writing the command sequence back. Each input record drives two
+// paths, each with its own controller instance:
+//   record path  control_cycle(): signals already in controller units -> Controller::step();
+//                the per-step instruction count is taken between the imptrack_pil_step_* labels;
+//   bus path     bus_cycle(): REFERENCE + SENSOR CAN frames -> the firmware application
+//                (imptrack/app/axis.hpp) -> COMMAND frame: the "full cycle".
+// tests/pil/pil.py compares every output word and frame with the host build bit for bit and
+// counts instructions in a QEMU execution trace; tools/mcu-report collects the figures.
 //
 // Build flavour (set by firmware/targets/CMakeLists.txt): IMPTRACK_PIL_FIXED selects the
 // fixed-point controller (Cortex-M0+), otherwise the float controller (Cortex-M4F).
@@ -9,9 +14,9 @@
 #include <cstdint>
 #include <type_traits>
 
+#include "imptrack/app/axis.hpp"
 #include "imptrack/controller.hpp"
 #include "imptrack/hal/semihosting.hpp"
-#include "imptrack/app/axis.hpp"
 #include "imptrack/targets/cycle.hpp"
 #include "imptrack/targets/pil_format.hpp"
 #include "imptrack/targets/target_params.hpp"

@@ -582,15 +582,14 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
     }
     // certify [a, b] with eps as an extra variable
     if (seen_ok) {
-      double b = std::isfinite(si.sup_grid) ? si.sup_grid * 0.95 : last_ok;
+      const double given = eps[k - 1];
+      double b = std::isfinite(si.sup_grid) ? si.sup_grid * 0.95 : 10.0 * given;
       for (int attempt = 0; attempt < 6 && !si.certified; ++attempt) {
-        const double a = b / 10.0;
+        const double a = given < b ? std::min(b / 10.0, given / 2.0) : b / 10.0;
         const MPoly ev = MPoly::affine_var(l + 1, l, a, b - a);
         Poly pe(k + 1);
         for (std::size_t i = 0; i <= k; ++i) {
-          MPoly x = MPoly(l + 1) + pk_prev[i] * MPoly::constant(l + 1, 1.0);
-          MPoly y = gk_t[i] * MPoly::constant(l + 1, 1.0);
-          pe[i] = x + y * ev;
+          pe[i] = pk_prev[i].lifted(l + 1) + gk_t[i].lifted(l + 1) * ev;
         }
         std::vector<std::string> names;
         auto conds = lienard_chipart(pe, MPoly(l + 1), MPoly::constant(l + 1, 1.0), &names);

@@ -44,6 +44,9 @@ void MPoly::add_term(const Exp& e, Interval c) {
 }
 
 MPoly MPoly::operator+(const MPoly& o) const {
+  if (nvars_ != o.nvars_ && !terms_.empty() && !o.terms_.empty()) {
+    throw std::invalid_argument("MPoly: variable count mismatch");
+  }
   MPoly r = *this;
   if (r.nvars_ == 0) r.nvars_ = o.nvars_;
   for (const auto& [e, c] : o.terms_) r.add_term(e, c);
@@ -59,6 +62,9 @@ MPoly MPoly::operator-() const {
 MPoly MPoly::operator-(const MPoly& o) const { return *this + (-o); }
 
 MPoly MPoly::operator*(const MPoly& o) const {
+  if (nvars_ != o.nvars_ && !terms_.empty() && !o.terms_.empty()) {
+    throw std::invalid_argument("MPoly: variable count mismatch");
+  }
   MPoly r(std::max(nvars_, o.nvars_));
   for (const auto& [e1, c1] : terms_) {
     for (const auto& [e2, c2] : o.terms_) {
@@ -66,6 +72,17 @@ MPoly MPoly::operator*(const MPoly& o) const {
       for (std::size_t i = 0; i < e.size(); ++i) e[i] = e1[i] + e2[i];
       r.add_term(e, c1 * c2);
     }
+  }
+  return r;
+}
+
+MPoly MPoly::lifted(std::size_t nvars) const {
+  if (nvars < nvars_) throw std::invalid_argument("MPoly::lifted: fewer variables");
+  MPoly r(nvars);
+  for (const auto& [e, c] : terms_) {
+    Exp e2 = e;
+    e2.resize(nvars, 0);
+    r.terms_.emplace(e2, c);
   }
   return r;
 }

@@ -42,6 +42,8 @@ class MPoly {
   MPoly operator-() const;
   MPoly operator*(const MPoly& o) const;
   MPoly scaled(Interval k) const;
+  // The same polynomial in more variables (the new ones do not appear).
+  [[nodiscard]] MPoly lifted(std::size_t nvars) const;
   MPoly& operator+=(const MPoly& o) { return *this = *this + o; }
 
   // Interval enclosure at a point t (midpoint evaluation with rounding control).

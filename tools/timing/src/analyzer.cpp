@@ -86,8 +86,14 @@ struct Analyzer::Pairing {
     bool valid = false, answered = false;
   };
   std::vector<Slot> slots;
-  std::uint64_t sensors = 0, commands = 0, unpaired = 0, repeated = 0, stale = 0, overwritten = 0;
-  std::uint64_t deadline_misses = 0, negative = 0;
+  struct Pending {
+    std::int64_t ts = 0;
+    std::uint64_t sensors_at = 0;
+    bool valid = false;
+  };
+  std::vector<Pending> pending;  // commands waiting for their sensor frame, per counter value
+  std::uint64_t sensors = 0, commands = 0, unpaired = 0, repeated = 0, overwritten = 0, log_order_pairs = 0;
+  std::uint64_t deadline_misses = 0, negative = 0, too_short = 0;
   LogHistogram hist;
   RunningStats stats;  // ns
   std::vector<GapRecord> worst;
@@ -131,6 +137,7 @@ Analyzer::Analyzer(AnalyzerConfig cfg) : cfg_(std::move(cfg)), pairing_(std::mak
     warnings_.push_back(fmt::format("sensor counter is {} bits, command echo is {} bits", p.sensor.length, p.command.length));
   p.modulus = 1u << bits;
   p.slots.resize(p.modulus);
+  p.pending.resize(p.modulus);
 }
 
 Analyzer::~Analyzer() = default;
@@ -180,7 +187,9 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
     ++filtered_;
     return;
   }
-  if (frames_ == 0 && error_frames_ == 0) first_ns_ = last_ns_ = f.timestamp_ns;
+  if (frames_ == 0 && error_frames_ == 0) first_ns_ = last_ns_ = prev_ns_ = f.timestamp_ns;
+  if (f.timestamp_ns < prev_ns_) ++inversions_;  // logged before an earlier-stamped frame
+  prev_ns_ = f.timestamp_ns;
   first_ns_ = std::min(first_ns_, f.timestamp_ns);
   last_ns_ = std::max(last_ns_, f.timestamp_ns);
   if (f.error) {
@@ -233,34 +242,67 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
 
   auto& p = *pairing_;
   const std::uint32_t key = f.key();
+  auto holds = [&](const CounterSpec& c) {
+    Signal probe;
+    probe.start_bit = c.start_bit;
+    probe.length = c.length;
+    probe.order = c.order;
+    return probe.fits(f.len);
+  };
+  if ((key == cfg_.sensor_key && !holds(p.sensor)) || (key == cfg_.command_key && !holds(p.command))) {
+    ++p.too_short;
+    return;
+  }
+  const std::uint64_t window = std::max(1u, p.modulus / 2);
+  auto record = [&](std::int64_t lat, std::int64_t ts) {
+    if (lat < 0) {
+      ++p.negative;
+      lat = 0;
+    }
+    p.hist.add(lat);
+    p.stats.add(static_cast<double>(lat));
+    keep_largest(p.worst, GapRecord{lat, line_no, ts}, cfg_.max_listed);
+    if (cfg_.budget_us && static_cast<double>(lat) > *cfg_.budget_us * 1000.0) ++p.deadline_misses;
+  };
   if (key == cfg_.sensor_key) {
     ++p.sensors;
-    auto& slot = p.slots[p.sensor.value(f) & (p.modulus - 1)];
+    const unsigned c = p.sensor.value(f) & (p.modulus - 1);
+    auto& slot = p.slots[c];
     // An unanswered sensor frame from an earlier counter wrap is overwritten: count it. A repeat
     // within the same wrap (a duplicate) inherits the slot instead.
-    const bool same_wrap = slot.valid && p.sensors - slot.index < std::max(1u, p.modulus / 2);
+    const bool same_wrap = slot.valid && p.sensors - slot.index < window;
     if (slot.valid && !slot.answered && !same_wrap) ++p.overwritten;
     slot = {f.timestamp_ns, p.sensors, true, same_wrap && slot.answered};
+    // A COMMAND logged before its SENSOR (candump can write frames slightly out of timestamp
+    // order): pair it now if the sensor's timestamp is not later than the command's.
+    auto& pend = p.pending[c];
+    if (pend.valid) {
+      pend.valid = false;
+      if (p.sensors - pend.sensors_at <= window && f.timestamp_ns <= pend.ts) {
+        slot.answered = true;
+        ++p.log_order_pairs;
+        record(pend.ts - f.timestamp_ns, pend.ts);
+      } else {
+        ++p.unpaired;
+      }
+    }
   } else if (key == cfg_.command_key) {
     ++p.commands;
-    auto& slot = p.slots[p.command.value(f) & (p.modulus - 1)];
-    if (!slot.valid) {
-      ++p.unpaired;
-    } else if (p.sensors - slot.index >= std::max(1u, p.modulus / 2)) {
-      ++p.stale;  // the matching sensor frame is more than half a counter wrap old
-    } else if (slot.answered) {
-      ++p.repeated;
-    } else {
-      slot.answered = true;
-      std::int64_t lat = f.timestamp_ns - slot.ts;
-      if (lat < 0) {
-        ++p.negative;
-        lat = 0;
+    const unsigned c = p.command.value(f) & (p.modulus - 1);
+    auto& slot = p.slots[c];
+    if (slot.valid && p.sensors - slot.index < window && f.timestamp_ns >= slot.ts) {
+      if (slot.answered) {
+        ++p.repeated;
+      } else {
+        slot.answered = true;
+        record(f.timestamp_ns - slot.ts, f.timestamp_ns);
       }
-      p.hist.add(lat);
-      p.stats.add(static_cast<double>(lat));
-      keep_largest(p.worst, GapRecord{lat, line_no, f.timestamp_ns}, cfg_.max_listed);
-      if (cfg_.budget_us && static_cast<double>(lat) > *cfg_.budget_us * 1000.0) ++p.deadline_misses;
+    } else {
+      // No matching SENSOR yet (or only one more than half a counter wrap old, or one with a
+      // later timestamp): wait for it, in case the log has the two frames swapped.
+      auto& pend = p.pending[c];
+      if (pend.valid) ++p.unpaired;
+      pend = {f.timestamp_ns, p.sensors, true};
     }
   }
 }
@@ -454,10 +496,15 @@ nlohmann::json Analyzer::report() const {
     if (sl.valid && !sl.answered) ++unanswered;
   lat["sensor_frames"] = p.sensors;
   lat["command_frames"] = p.commands;
-  lat["unpaired_commands"] = p.unpaired + p.stale;
+  std::uint64_t unpaired = p.unpaired;
+  for (const auto& pe : p.pending)
+    if (pe.valid) ++unpaired;
+  lat["unpaired_commands"] = unpaired;
+  lat["paired_out_of_log_order"] = p.log_order_pairs;
   lat["repeated_commands"] = p.repeated;
   lat["unanswered_sensors"] = unanswered;
   lat["negative_clamped"] = p.negative;
+  lat["frames_too_short"] = p.too_short;
   lat["budget_us"] = cfg_.budget_us ? json(*cfg_.budget_us) : json(nullptr);
   json worst = json::array();
   for (const auto& g : p.worst)
@@ -465,7 +512,8 @@ nlohmann::json Analyzer::report() const {
   lat["worst"] = worst;
   r["latency_us"] = lat;
   r["deadline_misses"] = p.deadline_misses;
-  r["unpaired_commands"] = p.unpaired + p.stale;
+  r["unpaired_commands"] = unpaired;
+  r["timestamp_inversions"] = inversions_;
   r["unanswered_sensors"] = unanswered;
   r["lost"] = lost;
   r["duplicates"] = dups;

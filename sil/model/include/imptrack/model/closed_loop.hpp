@@ -13,6 +13,7 @@
 #include "imptrack/controller.hpp"
 #include "imptrack/model/hydraulic.hpp"
 #include "imptrack/model/plant.hpp"
+#include "imptrack/protocol/messages.hpp"
 #include "imptrack/scaling.hpp"
 
 namespace imptrack::model {
@@ -27,6 +28,9 @@ struct LoopSpec {
   SineDisturbance disturbance{};
   double window_s = 10.0;        // error statistics over the last window_s seconds
   bool record = false;           // keep the trajectories
+  // Pass the measurements, the reference and the command through the bus codec's resolution
+  // (imptrack/protocol/messages.hpp), as the SIL does: the quantisation budget of the protocol.
+  bool bus_quantisation = false;
 };
 
 struct LoopResult {
@@ -50,10 +54,18 @@ LoopResult run_closed_loop(Controller<Value, Coef, N, R>& ctrl, const LoopSpec& 
   const long window_start = steps - std::lround(spec.window_s * spec.rate_hz);
 
   auto to_value = [](double v) { return from_double<Value>(v); };
+  using protocol::CommandMsg;
+  using protocol::ReferenceMsg;
+  using protocol::SensorMsg;
+  auto q = [&](const protocol::Signal& sig, double v) {
+    return spec.bus_quantisation ? sig.to_physical(sig.to_raw(v)) : v;
+  };
+  const protocol::Signal* sensor_signal[3] = {&SensorMsg::kPosition, &SensorMsg::kVelocity,
+                                              &SensorMsg::kPressure};
   Value x[N];
   auto sample = [&] {
     for (std::size_t j = 0; j < N; ++j) {
-      x[j] = to_value(plant.x()(static_cast<Eigen::Index>(j)) / scaling.x[j]);
+      x[j] = to_value(q(*sensor_signal[j], plant.x()(static_cast<Eigen::Index>(j))) / scaling.x[j]);
     }
   };
   sample();
@@ -69,8 +81,9 @@ LoopResult run_closed_loop(Controller<Value, Coef, N, R>& ctrl, const LoopSpec& 
     const double yr = spec.ref_amplitude * std::sin(spec.ref_omega * t);
     const double y = plant.y();
     sample();
-    const auto out = ctrl.step(x, to_value(y / scaling.y), to_value(yr / scaling.y));
-    const double u = to_double(out.u) * scaling.u;
+    const auto out = ctrl.step(x, to_value(q(SensorMsg::kPosition, y) / scaling.y),
+                               to_value(q(ReferenceMsg::kPositionRef, yr) / scaling.y));
+    const double u = q(CommandMsg::kValveVoltage, to_double(out.u) * scaling.u);
     const double e = y - yr;
     if (k >= window_start) {
       r.max_abs_error_window = std::max(r.max_abs_error_window, std::abs(e));

@@ -96,7 +96,8 @@ class Analyzer {
   Frame scratch_;
   std::uint64_t lines_ = 0, blank_ = 0, malformed_ = 0, frames_ = 0, error_frames_ = 0;
   std::uint64_t remote_frames_ = 0, fd_frames_ = 0, extended_frames_ = 0, filtered_ = 0;
-  std::int64_t first_ns_ = 0, last_ns_ = 0;
+  std::int64_t first_ns_ = 0, last_ns_ = 0, prev_ns_ = 0;
+  std::uint64_t inversions_ = 0;
   std::vector<std::pair<std::uint64_t, std::string>> malformed_list_;
   std::vector<std::string> warnings_;
   std::unordered_map<std::uint32_t, std::unique_ptr<IdState>> ids_;

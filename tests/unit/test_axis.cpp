@@ -1,0 +1,228 @@
+// The axis application's cycle and supervision: start-up, E2E-checked frames, safe state on
+// lost or implausible data within the stated number of cycles, fault reset and bumpless restart.
+#include "imptrack/app/axis.hpp"
+
+#include <gtest/gtest.h>
+
+#include "imptrack/protocol/messages.hpp"
+
+namespace imptrack::app {
+namespace {
+
+using namespace protocol;
+using AxisD = Axis<double, double>;
+
+AxisD::Ctrl make_controller() {
+  AxisD::Ctrl::Params p{};
+  p.phi[0][0] = 1.0;
+  p.phi[0][1] = 1e-3;
+  p.phi[1][0] = -4e-5;
+  p.phi[1][1] = 1.0;
+  p.gamma[0] = -0.07;
+  p.gamma[1] = -0.14;
+  p.c_c[0] = 1.0;
+  p.f2[0] = -35.0;
+  p.f2[1] = -1.7;
+  p.f2[2] = -8e-7;
+  p.u_min = -10.0;
+  p.u_max = 10.0;
+  AxisD::Ctrl c;
+  EXPECT_EQ(AxisD::Ctrl::create(p, c), Status::kOk);
+  return c;
+}
+
+struct Bench {
+  SupervisorConfig cfg;
+  AxisD axis;
+  std::uint8_t counter = 0;
+  bool enable = true;
+  Payload out{};
+
+  explicit Bench(SupervisorConfig c = {})
+      : cfg(c),
+        axis(make_controller(), AxisD::make_gains(Scaling<3, 2>::identity()),
+             Scaling<3, 2>::identity(), c) {}
+
+  void send_reference(double yr) {
+    ReferenceMsg r;
+    r.counter = counter;
+    r.position_ref = ReferenceMsg::kPositionRef.to_raw(yr);
+    r.enable_request = enable;
+    Payload p{};
+    encode(r, p);
+    axis.receive(ReferenceMsg::kId, p, kFrameLen);
+  }
+  struct Frame {
+    Payload b;
+  };
+  Frame sensor_frame(double pos, double vel = 0.0, double pres = 0.0) const {
+    SensorMsg s;
+    s.counter = counter;
+    s.position = SensorMsg::kPosition.to_raw(pos);
+    s.velocity = SensorMsg::kVelocity.to_raw(vel);
+    s.pressure = SensorMsg::kPressure.to_raw(pres);
+    Frame f{};
+    encode(s, f.b);
+    return f;
+  }
+  // One event-driven cycle with REFERENCE(k) and SENSOR(k); returns whether a command came.
+  bool step(double pos, double yr = 0.0) {
+    send_reference(yr);
+    const Frame f = sensor_frame(pos);
+    const bool sent = axis.on_frame(SensorMsg::kId, f.b, kFrameLen, out);
+    counter = static_cast<std::uint8_t>((counter + 1) % kCounterModulo);
+    return sent;
+  }
+  CommandMsg command() const {
+    CommandMsg c;
+    EXPECT_EQ(decode(out, kFrameLen, c), DecodeError::kOk);
+    return c;
+  }
+  void run_until_running(int limit = 100) {
+    for (int i = 0; i < limit && !axis.running(); ++i) step(0.0);
+    ASSERT_TRUE(axis.running());
+  }
+};
+
+TEST(Axis, StartsInTheSafeStateAndEnablesAfterMValidCycles) {
+  Bench b;
+  // E2E needs 2 frames to reach VALID (cycle 1), then M = 20 valid cycles: cycles 0..19 answer
+  // with the null command in the safe state, cycle 20 enables and answers bumplessly.
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_TRUE(b.step(0.0));
+    EXPECT_EQ(b.command().valve_voltage, 0);
+    EXPECT_EQ(b.command().state, ControllerState::kSafeState) << k;
+  }
+  ASSERT_TRUE(b.step(0.0));
+  EXPECT_EQ(b.command().state, ControllerState::kRunning);
+  EXPECT_EQ(b.command().valve_voltage, 0);
+}
+
+TEST(Axis, EverySensorFrameIsAnsweredWithItsCounter) {
+  Bench b;
+  for (int k = 0; k < 100; ++k) {
+    const std::uint8_t c = b.counter;
+    ASSERT_TRUE(b.step(1e-4 * k, 0.0));
+    EXPECT_EQ(b.command().sensor_counter, c);
+  }
+  EXPECT_EQ(b.axis.counters().commands, 100u);
+}
+
+TEST(Axis, BumplessStartFromTheNullCommand) {
+  Bench b;
+  b.run_until_running();
+  ASSERT_TRUE(b.step(0.0, 0.0));
+  // at rest, y = y_r: the first running command is the 0 V the valve held
+  EXPECT_EQ(b.command().valve_voltage, 0);
+}
+
+TEST(Axis, CorruptedAndShortFramesAreCountedAndDropped) {
+  Bench b;
+  b.run_until_running();
+  b.send_reference(0.0);
+  auto f = b.sensor_frame(0.001);
+  f.b[3] ^= 0x10;  // one bit flip
+  EXPECT_FALSE(b.axis.on_frame(SensorMsg::kId, f.b, kFrameLen, b.out));
+  EXPECT_EQ(b.axis.counters().crc_errors, 1u);
+  EXPECT_FALSE(b.axis.on_frame(SensorMsg::kId, f.b, 5, b.out));
+  EXPECT_EQ(b.axis.counters().wrong_length, 1u);
+  EXPECT_FALSE(b.axis.on_frame(0x555, f.b, kFrameLen, b.out));
+  EXPECT_EQ(b.axis.counters().foreign_ids, 1u);
+  EXPECT_TRUE(b.axis.running());  // isolated errors are tolerated
+}
+
+TEST(Axis, SafeStateInTheThirdCycleWithoutData) {
+  Bench b;
+  b.run_until_running();
+  // Periodic drive: cycles with nothing received.
+  EXPECT_FALSE(b.axis.cycle(b.out));
+  EXPECT_TRUE(b.axis.running());
+  EXPECT_FALSE(b.axis.cycle(b.out));
+  EXPECT_TRUE(b.axis.running());
+  EXPECT_FALSE(b.axis.cycle(b.out));
+  EXPECT_FALSE(b.axis.running());
+  EXPECT_EQ(b.axis.fault(), FaultCode::kSensorTimeout);
+  EXPECT_EQ(b.axis.state(), ControllerState::kFault);
+  EXPECT_EQ(b.axis.counters().safe_state_entries, 1u);
+  // The frozen controller outputs the null command from now on.
+  b.counter = static_cast<std::uint8_t>((b.counter + 3) % 16);
+  ASSERT_TRUE(b.step(0.01));
+  EXPECT_EQ(b.command().valve_voltage, 0);
+  EXPECT_EQ(b.command().state, ControllerState::kFault);
+}
+
+TEST(Axis, ImplausibleSampleEntersTheSafeStateAtOnce) {
+  Bench b;
+  b.run_until_running();
+  ASSERT_TRUE(b.step(0.0));
+  ASSERT_TRUE(b.step(0.0105));  // 10.5 mm in one cycle: faster than the sensor range allows
+  EXPECT_EQ(b.axis.fault(), FaultCode::kSensorImplausible);
+  EXPECT_EQ(b.command().valve_voltage, 0);
+  Bench c;
+  c.run_until_running();
+  ASSERT_TRUE(c.step(0.0));
+  for (int i = 1; i <= 200 && c.axis.running(); ++i) c.step(0.0009 * i);  // ramps past 0.15 m
+  EXPECT_EQ(c.axis.fault(), FaultCode::kSensorImplausible);
+}
+
+TEST(Axis, RecoveryNeedsValidCyclesAndAFaultReset) {
+  Bench b;
+  b.run_until_running();
+  for (int i = 0; i < 3; ++i) (void)b.axis.cycle(b.out);
+  ASSERT_EQ(b.axis.state(), ControllerState::kFault);
+  // Valid data again, enable held high: no restart without a rising edge.
+  for (int i = 0; i < 60; ++i) b.step(0.0);
+  EXPECT_FALSE(b.axis.running());
+  // Fault reset: EnableRequest low for one cycle, then high.
+  b.enable = false;
+  b.step(0.0);
+  b.enable = true;
+  b.step(0.0);
+  EXPECT_TRUE(b.axis.running());
+  EXPECT_EQ(b.axis.counters().recoveries, 1u);
+  EXPECT_EQ(b.axis.fault(), FaultCode::kNone);
+}
+
+TEST(Axis, FaultResetIsIgnoredWhileDataIsInvalidAndRememberedOnceValid) {
+  Bench b;
+  b.run_until_running();
+  for (int i = 0; i < 3; ++i) (void)b.axis.cycle(b.out);
+  // Pulse at once: the sensor E2E is still INVALID (it needs a window of 4 clean cycles).
+  b.enable = false;
+  b.step(0.0);
+  b.enable = true;
+  for (int i = 0; i < 60; ++i) b.step(0.0);
+  EXPECT_FALSE(b.axis.running());
+  // Pulse while the data is valid but not yet for M cycles: it is remembered.
+  Bench c;
+  c.run_until_running();
+  for (int i = 0; i < 3; ++i) (void)c.axis.cycle(c.out);
+  for (int i = 0; i < 6; ++i) c.step(0.0);
+  c.enable = false;
+  c.step(0.0);
+  c.enable = true;
+  int cycles = 0;
+  while (!c.axis.running() && cycles < 100) {
+    c.step(0.0);
+    ++cycles;
+  }
+  EXPECT_TRUE(c.axis.running());
+  EXPECT_LE(cycles, 20);
+}
+
+TEST(Axis, StatusCarriesStateFaultAndCounters) {
+  Bench b;
+  b.run_until_running();
+  for (int i = 0; i < 3; ++i) (void)b.axis.cycle(b.out);
+  b.axis.set_overruns(7);
+  Payload p{};
+  b.axis.make_status(p);
+  StatusMsg s;
+  ASSERT_EQ(decode(p, kFrameLen, s), DecodeError::kOk);
+  EXPECT_EQ(s.state, ControllerState::kFault);
+  EXPECT_EQ(s.fault_code, static_cast<std::uint16_t>(FaultCode::kSensorTimeout));
+  EXPECT_EQ(s.overruns, 7);
+}
+
+}  // namespace
+}  // namespace imptrack::app
