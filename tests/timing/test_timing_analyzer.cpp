@@ -368,3 +368,40 @@ TEST(Histogram, Resolution) {
   }
   EXPECT_DOUBLE_EQ(g.quantile(1.0), *std::max_element(vals.begin(), vals.end()));
 }
+
+// candump may write a COMMAND before the SENSOR it answers when their timestamps are close
+// (seen in a real SIL capture): pairing still uses the counters and the timestamps.
+TEST(Analyzer, CommandLoggedBeforeItsSensor) {
+  ControlLogSpec spec;
+  auto v = make_control_log(spec);
+  auto s = find_frame(v, 0x101, 300), c = find_frame(v, 0x180, 300);
+  ASSERT_EQ(c, s + 1);
+  std::swap(v[s], v[c]);  // lines swapped, timestamps kept: the command line comes first
+  auto r = analyze(v);
+  EXPECT_EQ(r["timestamp_inversions"], 1);
+  EXPECT_EQ(r["latency_us"]["count"], 1000);
+  EXPECT_EQ(r["latency_us"]["paired_out_of_log_order"], 1);
+  EXPECT_DOUBLE_EQ(r["latency_us"]["max"].get<double>(), 300.0);
+  EXPECT_DOUBLE_EQ(r["latency_us"]["min"].get<double>(), 300.0);
+  EXPECT_EQ(r["unpaired_commands"], 0);
+  EXPECT_EQ(r["unanswered_sensors"], 0);
+}
+
+// A sender that restarts after a long silence begins its counter again: a resync, not a
+// duplicate; a forward jump after a silence still counts as loss.
+TEST(Analyzer, CounterRestartAfterSilenceIsAResync) {
+  std::vector<LogFrame> v;
+  const std::int64_t t0 = 1'797'104'919'000'000'000;
+  for (int k = 0; k < 20; ++k) v.push_back(make_frame(t0 + k * 100'000'000LL, 0x701, static_cast<unsigned>(k)));
+  const std::int64_t t1 = t0 + 20 * 100'000'000LL + 5'000'000'000LL;  // 5 s silence
+  for (int k = 0; k < 5; ++k) v.push_back(make_frame(t1 + k * 100'000'000LL, 0x701, static_cast<unsigned>(k)));  // restart at 0
+  const std::int64_t t2 = t1 + 5 * 100'000'000LL + 5'000'000'000LL;
+  v.push_back(make_frame(t2, 0x701, 7));  // 5, 6 lost after a silence
+  auto r = analyze(v);
+  const auto& c = r["ids"]["0x701"]["counter"];
+  EXPECT_EQ(c["resyncs"], 1);
+  EXPECT_EQ(c["duplicates"], 0);
+  EXPECT_EQ(c["out_of_order"], 0);
+  EXPECT_EQ(c["lost"], 2);
+  EXPECT_EQ(r["ids"]["0x701"]["gaps"], 2);
+}

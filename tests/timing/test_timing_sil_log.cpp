@@ -58,11 +58,15 @@ TEST(SilLog, RealRunIsConsistent) {
   EXPECT_GT(sensor_rate, 0.0);
   EXPECT_NEAR(command_rate, sensor_rate, 0.02 * sensor_rate) << "the firmware answers every sensor frame";
   EXPECT_NEAR(r["ids"]["0x100"]["rate_hz"].get<double>(), sensor_rate, 0.02 * sensor_rate);
-  // Every COMMAND pairs with a SENSOR by the echoed counter, with a positive latency below one period.
+  // Every COMMAND pairs with a SENSOR by the echoed counter, with a positive latency. The
+  // firmware answers within the cycle, so the latency distribution lies below the period one
+  // (in lockstep runs the cycle length is set by the simulation speed, not by a clock).
   const auto& l = r["latency_us"];
   EXPECT_GE(l["count"].get<double>(), 0.99 * r["ids"]["0x180"]["count"].get<double>());
+  EXPECT_EQ(r["unpaired_commands"], 0);
   EXPECT_GT(l["min"].get<double>(), 0.0);
-  EXPECT_LT(l["p99"].get<double>(), 1e6 / sensor_rate);
+  EXPECT_LT(l["p50"].get<double>(), r["ids"]["0x101"]["period_us"]["p50"].get<double>());
+  EXPECT_LT(l["p99"].get<double>(), r["ids"]["0x101"]["period_us"]["p99"].get<double>());
   // A healthy SIL run on vcan loses nothing.
   EXPECT_EQ(r["lost"], 0);
   EXPECT_EQ(r["duplicates"], 0);

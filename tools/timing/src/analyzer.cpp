@@ -23,7 +23,7 @@ CounterSpec CounterSpec::from_signal(const Signal& s) { return CounterSpec{s.nam
 CounterTracker::CounterTracker(unsigned bits)
     : modulus_(1u << bits), window_(std::max(1u, (1u << bits) / 2)), seen_(window_, 0) {}
 
-void CounterTracker::add(unsigned value) {
+void CounterTracker::add(unsigned value, bool after_gap) {
   value &= modulus_ - 1;
   ++received;
   auto slot = [&](std::int64_t seq) -> std::uint8_t& {
@@ -37,6 +37,13 @@ void CounterTracker::add(unsigned value) {
   }
   const unsigned last = static_cast<unsigned>(last_seq_ % modulus_);
   const unsigned d = (value - last) & (modulus_ - 1);
+  if (after_gap && (d == 0 || d > modulus_ / 2)) {
+    ++resyncs;
+    std::fill(seen_.begin(), seen_.end(), std::uint8_t{0});
+    last_seq_ += modulus_ + d;  // any sequence number congruent to value, ahead of the old ones
+    slot(last_seq_) = 1;
+    return;
+  }
   if (d == 0) {
     ++duplicates;
     return;
@@ -202,10 +209,13 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
   if (f.extended) ++extended_frames_;
 
   IdState& s = state_for(f);
+  bool long_gap = false;
   if (s.count == 0) {
     s.first_ns = f.timestamp_ns;
   } else {
     const std::int64_t p = f.timestamp_ns - s.last_ns;
+    if (s.counter && s.period_stats.count() >= 2)
+      long_gap = static_cast<double>(p) > static_cast<double>(1u << (s.counter->length - 1)) * s.period_stats.mean();
     if (p < 0) {
       ++s.reversals;
     } else {
@@ -236,7 +246,7 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
     probe.start_bit = s.counter->start_bit;
     probe.length = s.counter->length;
     probe.order = s.counter->order;
-    if (probe.fits(f.len)) s.tracker.add(s.counter->value(f));
+    if (probe.fits(f.len)) s.tracker.add(s.counter->value(f), long_gap);
     else ++s.counter_short;
   }
 
@@ -447,7 +457,7 @@ nlohmann::json Analyzer::report() const {
     if (s->counter) {
       j["counter"] = {{"signal", s->counter->name},   {"start_bit", s->counter->start_bit},
                       {"length", s->counter->length}, {"lost", s->tracker.lost},
-                      {"duplicates", s->tracker.duplicates}, {"out_of_order", s->tracker.out_of_order},
+                      {"duplicates", s->tracker.duplicates}, {"out_of_order", s->tracker.out_of_order}, {"resyncs", s->tracker.resyncs},
                       {"frames_too_short", s->counter_short}};
       lost += s->tracker.lost;
       dups += s->tracker.duplicates;

@@ -51,12 +51,14 @@ struct AnalyzerConfig {
 // counts the skipped values as lost; a value behind the newest by less than 2^(n-1) is a
 // duplicate if already seen, otherwise a late (out-of-order) frame that is then no longer lost.
 // A burst of 2^(n-1) or more consecutive lost frames aliases (8 frames for a 4-bit counter);
-// the period gaps of the same ID reveal such bursts.
+// the period gaps of the same ID reveal such bursts. After a long silence (`after_gap`: the
+// caller's judgement, more than 2^(n-1) mean periods) a value that is not ahead of the newest is
+// a restart of the sender (counted in `resyncs`, the sequence restarts from it), not a duplicate.
 class CounterTracker {
  public:
   explicit CounterTracker(unsigned bits = 4);
-  void add(unsigned value);
-  std::uint64_t received = 0, lost = 0, duplicates = 0, out_of_order = 0;
+  void add(unsigned value, bool after_gap = false);
+  std::uint64_t received = 0, lost = 0, duplicates = 0, out_of_order = 0, resyncs = 0;
 
  private:
   unsigned modulus_, window_;
