@@ -1,6 +1,6 @@
 # Test suites, one folder per label. Every test is registered with imptrack_add_test (GoogleTest)
 # or imptrack_add_command_test (programs and scripts); see tools/cmake/ImptrackTesting.cmake.
-foreach(dir unit design timing sil system pil fault fuzz)
+foreach(dir unit hal design timing sil system pil fault fuzz)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt")
     add_subdirectory(${dir})
   endif()

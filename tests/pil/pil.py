@@ -198,6 +198,9 @@ def cmd_count(a):
         data = f.read()
     statuses = [int.from_bytes(data[32 + 24 * k + 8:32 + 24 * k + 12], "little")
                 for k in range(a.steps)]
+    # Bus path: COMMAND's ControllerState (bits 48..51) == 2 (running).
+    bus_running = [((int.from_bytes(data[32 + 24 * k + 16:32 + 24 * k + 24], "little") >> 48) & 15)
+                   == 2 for k in range(a.steps)]
     with open(os.path.join(wdir, "input.bin"), "rb") as f:
         inp = f.read()
     n = 3
@@ -307,14 +310,13 @@ def cmd_count(a):
             "with_supervisor_event": stats([cycles[k] for k in range(a.steps) if flags[k]]),
             "all": stats(cycles),
         },
-        "full_cycle": stats([buses[k] for k in range(a.steps) if statuses[k] & 4]),
+        "full_cycle": stats([buses[k] for k in range(a.steps) if bus_running[k]]),
         "full_cycle_all": stats(buses),
         "crc8_frame": stats(crc_counts),
-        "full_cycle_note": "bus_cycle(): app::Axis::on_frame(REFERENCE) + on_frame(SENSOR): "
-                           "2x decode (length, CRC-8) + conversion + enable request + step + "
-                           "conversion + encode COMMAND (CRC-8); the E2E alive-counter evaluation "
-                           "is whatever axis.hpp does (reference/sensor counter match only); "
-                           "max over cycles with the controller enabled",
+        "full_cycle_note": "bus_cycle(): app::Axis::on_frame(REFERENCE) + on_frame(SENSOR) = "
+                           "2x decode (length, CRC-8) + E2E receiver check + plausibility + "
+                           "supervision + conversion + step + conversion + encode COMMAND "
+                           "(CRC-8); 'full_cycle' is over cycles whose COMMAND says running",
         "worst_step_by_function": demangle(worst_breakdown),
         "trace_instructions_total": total,
     }

@@ -82,7 +82,13 @@ Sample physical_sample(std::uint32_t k, std::uint64_t& rng) {
   s.y_r = 0.01 * std::sin(w * t);
   if (k >= 300 && k < 420) s.y_r += 0.05;
   double xp = 0.01 * std::sin(w * t - 0.1);
-  if (k >= 450 && k < 520) xp -= 0.04;
+  // Position excursion into the positive command limit, ramped at 0.5 mm per sample so that the
+  // application's rate-of-change plausibility check (1 mm per cycle) accepts it.
+  if (k >= 450 && k < 640) {
+    const double kk = static_cast<double>(k);
+    const double ramp = k < 530 ? (kk - 450.0) / 80.0 : (k < 560 ? 1.0 : (640.0 - kk) / 80.0);
+    xp -= 0.04 * ramp;
+  }
   s.x[0] = xp + noise(1e-5);
   s.x[1] = 0.01 * w * std::cos(w * t - 0.1) + noise(1e-4);
   s.x[2] = 2.0e6 * std::sin(w * t + 0.3) + noise(1e3);

@@ -14,6 +14,8 @@
 //    then a burst into a port with a tiny receive buffer: received + SO_RXQ_OVFL drops == sent;
 // 5. (private bus only: IMPTRACK_BUS_BACKEND netns or vm) takes the interface down and up while
 //    the ports are open: kInterfaceDown on receive and send, and traffic again once it is up.
+// 7. (private bus only) a tbf qdisc with a tiny queue makes the kernel return ENOBUFS: sends
+//    without retry fail with kBufferFull/ENOBUFS, sends with bounded retry get through (counted).
 // Writes DIR/hal_vcan_check.json with the figures. Exit status 0 when every check passed.
 #include <fcntl.h>
 #include <signal.h>
@@ -21,6 +23,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cinttypes>
 #include <cstdio>
 #include <cstdlib>
@@ -423,6 +426,50 @@ int main(int argc, char** argv) {
     std::printf("interface down/up: receive and send report 'interface down', traffic resumes\n");
   }
 
+  // 7. ENOBUFS for real (private bus only): a token-bucket qdisc with a 10-frame queue on the
+  //    interface makes the kernel drop at the qdisc, which CAN_RAW reports as ENOBUFS.
+  std::uint64_t enobufs_seen = 0, patient_retries = 0;
+  bool enobufs_done = false;
+  if (ifdown && (backend == "netns" || backend == "vm")) {
+    const std::string add = "modprobe sch_tbf 2>/dev/null; tc qdisc add dev " + iface +
+                            " root tbf rate 100kbit burst 160 limit 160";
+    const std::string del = "tc qdisc del dev " + iface + " root";
+    if (std::system(add.c_str()) == 0) {
+      SocketCanPort hasty, patient;
+      CanConfig ch = cfg;
+      ch.send_retries = 0;
+      CHECK(hasty.open(ch).ok(), "open hasty");
+      CanConfig cp = cfg;
+      cp.send_retries = 500;
+      cp.send_retry_wait_ns = 1'000'000;
+      CHECK(patient.open(cp).ok(), "open patient");
+      for (std::uint32_t k = 0; k < 200; ++k) {
+        const hal::Status s = hasty.send(numbered(300000 + k));
+        if (s.code == Errc::kBufferFull && s.sys_errno == ENOBUFS) ++enobufs_seen;
+      }
+      CHECK(enobufs_seen > 0, "no ENOBUFS from a 10-frame qdisc queue");
+      CHECK(hasty.stats().tx_failed == enobufs_seen && hasty.stats().tx_retries == 0,
+            "hasty: failed %" PRIu64 " retries %" PRIu64, hasty.stats().tx_failed,
+            hasty.stats().tx_retries);
+      std::uint32_t patient_ok = 0;
+      for (std::uint32_t k = 0; k < 100; ++k) patient_ok += patient.send(numbered(400000 + k)).ok() ? 1 : 0;
+      patient_retries = patient.stats().tx_retries;
+      CHECK(patient_ok == 100, "patient sender: %u of 100 sent", patient_ok);
+      CHECK(patient_retries > 0, "patient sender needed no retry");
+      CHECK(std::system(del.c_str()) == 0, "%s", del.c_str());
+      CanFrame f;
+      RxInfo info;
+      while (rx.receive(f, info, 0).ok()) {
+      }
+      enobufs_done = true;
+      std::printf("ENOBUFS: %" PRIu64 " of 200 sends without retry failed with ENOBUFS; 100 of 100 "
+                  "with bounded retry succeeded after %" PRIu64 " retries\n",
+                  enobufs_seen, patient_retries);
+    } else {
+      std::printf("ENOBUFS: skipped (no tc or sch_tbf)\n");
+    }
+  }
+
   {
     std::ofstream js(out + "/hal_vcan_check.json");
     js << "{\"backend\": \"" << backend << "\", \"interface\": \"" << iface << "\", \"frames\": "
@@ -430,7 +477,9 @@ int main(int argc, char** argv) {
        << ", \"burst\": " << burst << ", \"burst_received\": " << got
        << ", \"burst_kernel_drops\": " << drops << ", \"candump_found\": " << found
        << ", \"candump_same_timestamp\": " << same_ts << ", \"ifdown_tested\": "
-       << (ifdown_done ? "true" : "false") << ", \"failures\": " << g_failures << "}\n";
+       << (ifdown_done ? "true" : "false") << ", \"enobufs_tested\": " << (enobufs_done ? "true" : "false")
+       << ", \"enobufs_seen\": " << enobufs_seen << ", \"enobufs_retries\": " << patient_retries
+       << ", \"failures\": " << g_failures << "}\n";
   }
   std::printf("hal_vcan_check: %s (%d failures)\n", g_failures == 0 ? "PASS" : "FAIL", g_failures);
   return g_failures == 0 ? 0 : 1;

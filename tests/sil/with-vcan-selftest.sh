@@ -24,11 +24,14 @@ t0=$(date +%s%N)
   echo "backend=$IMPTRACK_BUS_BACKEND bus=$IMPTRACK_BUS ifaces=$IMPTRACK_BUS_IFACES" > result.txt
   echo "cwd=$PWD" >> result.txt
   ip -o link show vcan0 > /dev/null && ip -o link show vcan1 > /dev/null && echo "links=ok" >> result.txt
-  candump -L -n 3 vcan1 > dump.log &
+  candump -L vcan1 > dump.log &
   pid=$!
-  for i in $(seq 1 50); do grep -q vcan1 /proc/net/can/rcvlist_all 2>/dev/null && break; sleep 0.05; done
+  # Ready when candump has recorded a sync frame; done when it has recorded the end marker.
+  for i in $(seq 1 200); do cansend vcan1 7F0#00; grep -q "7F0#00" dump.log && break; sleep 0.05; done
   cansend vcan1 123#DEADBEEF; cansend vcan1 12345678#01; cansend vcan1 7FF#
-  wait $pid
+  for i in $(seq 1 200); do cansend vcan1 7F1#EE; grep -q "7F1#EE" dump.log && break; sleep 0.05; done
+  kill $pid; wait $pid
+  grep -v "7F[01]#" dump.log > dump3.log
   exit 7' 2> "$out/run1.stderr"
 rc=$?
 t1=$(date +%s%N)
@@ -39,8 +42,8 @@ if grep -Eq '^backend=(netns|vm|native) bus=vcan0 ifaces=vcan0,vcan1$' result.tx
 else fail "environment: $(cat result.txt 2>/dev/null)"; fi
 grep -qx "cwd=$out" result.txt && pass "working directory kept, --rw written back" || fail "cwd/--rw: $(cat result.txt 2>/dev/null)"
 grep -qx "links=ok" result.txt && pass "two interfaces up" || fail "vcan0/vcan1 missing"
-if [[ $(grep -c 'vcan1' dump.log 2>/dev/null) == 3 ]] && grep -q '123#DEADBEEF' dump.log && grep -q '12345678#01' dump.log && grep -q '7FF#$' dump.log; then
-  pass "cansend -> candump over vcan1: $(tr '\n' ' ' < dump.log)"
+if [[ $(grep -c 'vcan1' dump3.log 2>/dev/null) == 3 ]] && grep -q '123#DEADBEEF' dump3.log && grep -q '12345678#01' dump3.log && grep -q '7FF#$' dump3.log; then
+  pass "cansend -> candump over vcan1: $(tr '\n' ' ' < dump3.log)"
 else fail "candump log: $(cat dump.log 2>/dev/null)"; fi
 grep -Eq 'with-vcan: backend (netns|vm|native)' "$out/run1.stderr" && pass "backend printed on stderr" || fail "backend not printed"
 echo "     run with 2 interfaces + exchange took $(( (t1 - t0) / 1000000 )) ms"

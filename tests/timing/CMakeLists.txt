@@ -6,7 +6,8 @@ imptrack_add_test(test_timing_candump.cpp LABEL timing LIBS imptrack::timing)
 imptrack_add_test(test_timing_dbc.cpp LABEL timing LIBS imptrack::timing)
 imptrack_add_test(test_timing_busload.cpp LABEL timing LIBS imptrack::timing)
 imptrack_add_test(test_timing_analyzer.cpp LABEL timing LIBS imptrack::timing)
-target_compile_definitions(test_timing_dbc PRIVATE IMPTRACK_TIMING_TEST_DATA="${IMPTRACK_TIMING_TEST_DATA}")
+target_compile_definitions(test_timing_dbc PRIVATE IMPTRACK_TIMING_TEST_DATA="${IMPTRACK_TIMING_TEST_DATA}"
+  IMPTRACK_PROJECT_DBC="${PROJECT_SOURCE_DIR}/firmware/protocol/imptrack.dbc")
 target_include_directories(test_timing_analyzer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # Real SIL log: -DIMPTRACK_SIL_CANDUMP_LOG=/path/candump.log, or the environment variable of the

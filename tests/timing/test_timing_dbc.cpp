@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdint>
+#include <fstream>
 #include <span>
 
 #include "imptrack/timing/analyzer.hpp"
@@ -176,3 +177,22 @@ TEST(Dbc, LineParsersOnTruncatedInputNeverCrash) {
   const std::string text = "BO_ 1 A: 8 X\n SG_ S : 0|8@1+ (1,0) [0|1] \"x\" Y\nCM_ \"unterminated";
   for (std::size_t n = 0; n <= text.size(); ++n) (void)parse_dbc(std::string_view(text.data(), n));
 }
+
+#ifdef IMPTRACK_PROJECT_DBC
+// The project's own DBC (written by the lead) parses cleanly and has the counters the latency
+// pairing looks up by name.
+TEST(Dbc, ProjectDbc) {
+  if (!std::ifstream(IMPTRACK_PROJECT_DBC)) GTEST_SKIP() << IMPTRACK_PROJECT_DBC << " does not exist yet";
+  const Dbc db = load_dbc(IMPTRACK_PROJECT_DBC);
+  EXPECT_TRUE(db.errors.empty()) << db.errors.front().line << ": " << db.errors.front().reason;
+  for (std::uint32_t id : {0x100u, 0x101u, 0x180u, 0x701u}) {
+    const Message* m = db.find(id);
+    ASSERT_NE(m, nullptr) << std::hex << id;
+    EXPECT_NE(m->find_signal("AliveCounter"), nullptr) << m->name;
+  }
+  const Signal* echo = db.find(0x180)->find_signal("SensorCounter");
+  ASSERT_NE(echo, nullptr);
+  EXPECT_EQ(echo->start_bit, 12u);
+  EXPECT_EQ(echo->length, 4u);
+}
+#endif

@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
   app.add_option("--alive-counter-signal", alive_sig, "DBC signal name of the per-frame alive counter")->capture_default_str();
   app.add_option("--sensor-counter-signal", echo_sig, "DBC signal name, in the command frame, of the echoed sensor counter")
       ->capture_default_str();
-  app.add_option("--period", periods, "nominal period ID=MICROSECONDS (repeatable; default: the median period)");
+  app.add_option("--period", periods, "nominal period ID=MICROSECONDS (repeatable; default: mean of the periods within 0.5..1.5 x the median)");
   app.add_option("--headroom", headroom_percent, "usable bus share for the max control rate, percent")->capture_default_str()
       ->check(CLI::Range(1.0, 100.0));
   app.add_option("--interface", iface, "only frames from this interface");

@@ -12,28 +12,37 @@ import math
 import sys
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import NullLocator  # noqa: E402
 
 
 def panel(ax, buckets, title, xlabel, marks=()):
     if not buckets:
-        ax.set_title(title + " (no samples)")
+        ax.set_title(title + " (no samples)", fontsize=9)
         ax.set_axis_off()
         return
-    lo = [b[0] for b in buckets]
-    w = [b[1] for b in buckets]
-    n = [b[2] for b in buckets]
-    # Buckets narrower than a pixel are drawn with a minimum width so they remain visible.
-    span = (lo[-1] + w[-1]) - lo[0]
-    minw = span / 400.0 if span > 0 else 1.0
-    ax.bar(lo, n, width=[max(x, minw) for x in w], align="edge", color="tab:blue", edgecolor="tab:blue")
+    # Re-bin the tool's non-empty histogram buckets (given as [lower, width, count]) into at most
+    # 200 bins: one artist, fast for any number of buckets. Wide distributions get a log axis.
+    mids = np.array([b[0] + b[1] / 2.0 for b in buckets])
+    counts = np.array([b[2] for b in buckets], dtype=float)
+    lo, hi = buckets[0][0], buckets[-1][0] + buckets[-1][1]
+    logx = lo > 0 and hi / lo > 50
+    if hi - lo < 2.0:
+        centre = (lo + hi) / 2.0
+        lo, hi = centre - 1.0, centre + 1.0
+    edges = np.geomspace(lo, hi, 201) if logx else np.linspace(lo, hi, 201)
+    n, _ = np.histogram(np.clip(mids, lo, hi), bins=edges, weights=counts)
+    ax.stairs(n, edges, fill=True, color="tab:blue")
     ax.set_yscale("log")
-    ax.ticklabel_format(axis="x", useOffset=False, style="plain")
-    if span < 2.0:
-        centre = (lo[0] + lo[-1] + w[-1]) / 2.0
-        ax.set_xlim(centre - 1.0, centre + 1.0)
+    ax.set_ylim(bottom=0.8)
+    ax.yaxis.set_minor_locator(NullLocator())  # minor log ticks dominate the drawing time
+    if logx:
+        ax.set_xscale("log")
+    else:
+        ax.ticklabel_format(axis="x", useOffset=False, style="plain")
     for value, label, color in marks:
         ax.axvline(value, color=color, linestyle="--", linewidth=1, label=label)
     if marks:

@@ -584,7 +584,7 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
     if (seen_ok) {
       const double given = eps[k - 1];
       double b = std::isfinite(si.sup_grid) ? si.sup_grid * 0.95 : 10.0 * given;
-      for (int attempt = 0; attempt < 6 && !si.certified; ++attempt) {
+      for (int attempt = 0; attempt < 4 && !si.certified; ++attempt) {
         const double a = given < b ? std::min(b / 10.0, given / 2.0) : b / 10.0;
         const MPoly ev = MPoly::affine_var(l + 1, l, a, b - a);
         Poly pe(k + 1);
@@ -597,7 +597,7 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
         names.push_back("a0");
         auto act2 = act;
         act2.push_back(true);
-        const Certificate ce = prove_positive(conds, names, act2, 20000);
+        const Certificate ce = prove_positive(conds, names, act2, 5000);
         si.boxes += ce.boxes;
         if (ce.certified) {
           si.certified = true;

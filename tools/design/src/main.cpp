@@ -299,8 +299,13 @@ int main(int argc, char** argv) {
                 << g6(worst_ise) << " m^2 s, worst max|e| over the last " << g6(s.tail_window) << " s " << g6(worst_e)
                 << " m, peak |u| " << g6(worst_u) << " V\n";
       const double rho_req = std::exp(-s.min_decay_rate / o.rate);
+      const double rate_m = o.rate / s.rate_margin;
+      const SdResult sdm = analyze_sampled(s, sr.f, 1.0 / rate_m, o.delay, 9, true);
+      const double rho_m_req = std::exp(-s.min_decay_rate / rate_m);
+      std::cout << "rate margin: at " << g6(rate_m) << " Hz, delay " << o.delay << ": max spectral radius " << g6(sdm.rho)
+                << " (required <= " << g6(rho_m_req) << ")\n";
       const bool ok = rep["continuous"]["certified"].get<bool>() && rep["sampled"]["max_spectral_radius"].get<double>() <= rho_req &&
-                      worst_u <= s.u_limit && worst_e <= s.tail_error_limit;
+                      sdm.rho <= rho_m_req && worst_u <= s.u_limit && worst_e <= s.tail_error_limit;
       std::cout << "requirements (certified, rho <= exp(-" << g6(s.min_decay_rate) << " T) = " << g6(rho_req)
                 << ", peak |u| <= " << g6(s.u_limit) << ", tail |e| <= " << g6(s.tail_error_limit) << "): "
                 << (ok ? "met" : "NOT MET") << "\n";
@@ -309,6 +314,7 @@ int main(int argc, char** argv) {
                           {"evaluations", sr.evaluations},
                           {"seconds", sr.seconds},
                           {"rho_required", rho_req},
+                          {"rate_margin", {{"rate_hz", rate_m}, {"max_spectral_radius", sdm.rho}, {"required", rho_m_req}}},
                           {"worst_ise", worst_ise},
                           {"worst_tail_error", worst_e},
                           {"peak_u", worst_u},

@@ -279,6 +279,8 @@ Spec from_tree(const Json& root, const std::string& source) {
     const Json& y = root["synthesis"];
     s.min_decay_rate = number_or(y, "min_decay_rate", "synthesis", s.min_decay_rate);
     s.sim_duration = number_or(y, "duration_s", "synthesis", s.sim_duration);
+    s.rate_margin = number_or(y, "rate_margin", "synthesis", s.rate_margin);
+    if (!(s.rate_margin >= 1.0)) throw SpecError("synthesis.rate_margin", "must be >= 1");
     s.tail_window = number_or(y, "tail_window_s", "synthesis", s.tail_window);
     s.tail_error_limit = number_or(y, "tail_error_limit", "synthesis", s.tail_error_limit);
     if (!(s.min_decay_rate >= 0)) throw SpecError("synthesis.min_decay_rate", "must be >= 0");

@@ -44,6 +44,7 @@ struct Spec {
   double u_limit = 10.0;
   // synthesis settings
   double min_decay_rate = 0.3;  // 1/s: required sampled-data decay, rho <= exp(-sigma T)
+  double rate_margin = 1.5;     // the loop must also be stable at rate / rate_margin
   double sim_duration = 60.0;   // s
   double tail_window = 10.0;    // s
   double tail_error_limit = 20e-6;

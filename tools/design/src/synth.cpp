@@ -31,6 +31,11 @@ struct Objective {
     double rho = 0;
     for (const auto& t : grid3) rho = std::max(rho, spectral_radius(sd_closed_loop(s, f, t, ts, delay)));
     if (!(rho < 1.0)) return 1e5 + std::min(1e3, rho);
+    // rate margin: the loop must also be stable (with the decay margin) at rate / rate_margin
+    double rho_m = 0;
+    for (const auto& t : grid3) rho_m = std::max(rho_m, spectral_radius(sd_closed_loop(s, f, t, ts * s.rate_margin, delay)));
+    const double rho_m_req = std::exp(-s.min_decay_rate * ts * s.rate_margin);
+    if (!(rho_m < 1.0)) return 1e4 + std::min(1e3, rho_m);
     double ise = 0, peak_u = 0, tail = 0;
     for (const auto& t : verts) {
       const SimResult r = simulate(s, f, t, ts, delay, s.sim_duration);
@@ -41,6 +46,7 @@ struct Objective {
     if (!std::isfinite(ise)) return 1e4;
     double j = std::log10(std::max(ise, 1e-300));
     if (rho > rho_req) j += 50.0 * (rho - rho_req) / (1.0 - rho_req);
+    if (rho_m > rho_m_req) j += 50.0 * (rho_m - rho_m_req) / (1.0 - rho_m_req);
     const double u_cap = 0.9 * s.u_limit;
     if (peak_u > u_cap) j += 20.0 * (peak_u / u_cap - 1.0);
     const double tail_cap = 0.25 * s.tail_error_limit;
@@ -239,11 +245,30 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   zoh_balanced(comp.ac, comp.bc, ts, phi, gam);
   std::vector<double> f2(f.begin() + static_cast<long>(r), f.end());
 
-  // ---- range analysis
-  std::vector<double> sx(n);
-  for (std::size_t j = 0; j < n; ++j) sx[j] = pow2_ceil(s.state_range[j]);
-  const double sy = pow2_ceil(2.0 * s.output_range);  // e = y - y_r shares the scale of y
+  // ---- range analysis and scaling
+  // Scales (powers of two) are chosen so that every scaled coefficient is at most 1 in magnitude
+  // where a choice exists (then Q30 coefficients resolve the near-identity internal model best);
+  // the value format then follows from the assumed signal ranges and the dot-product bounds.
+  auto pow2_floor = [](double v) { return std::ldexp(1.0, static_cast<int>(std::floor(std::log2(v)))); };
   const double su = pow2_ceil(s.u_limit);
+  std::vector<double> sx(n), sc(r, 0.0);
+  for (std::size_t j = 0; j < n; ++j) sx[j] = f2[j] != 0 ? pow2_floor(su / std::abs(f2[j])) : pow2_ceil(s.state_range[j]);
+  for (std::size_t i = 0; i < r; ++i) {
+    const double cci = comp.cc(static_cast<Eigen::Index>(i));
+    if (cci != 0) sc[i] = pow2_floor(su / std::abs(cci));
+  }
+  double sy = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < r; ++i) {
+    const double gi = std::abs(gam(static_cast<Eigen::Index>(i), 0));
+    if (sc[i] != 0 && gi != 0) sy = std::min(sy, sc[i] / gi);
+  }
+  sy = std::isfinite(sy) ? pow2_floor(sy) : pow2_ceil(2.0 * s.output_range);
+  for (std::size_t i = 0; i < r; ++i) {
+    if (sc[i] == 0) {
+      const double gi = std::abs(gam(static_cast<Eigen::Index>(i), 0));
+      sc[i] = gi != 0 ? pow2_ceil(gi * sy) : 1.0;
+    }
+  }
   std::vector<double> xc_sim(r, 0.0);
   for (const auto& t : vertices_t(s)) {
     const SimResult sr = simulate(s, f, t, ts, delay, s.sim_duration);
@@ -251,12 +276,11 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   }
   double fx = 0;
   for (std::size_t j = 0; j < n; ++j) fx += std::abs(f2[j]) * s.state_range[j];
-  std::vector<double> xc_range(r), sc(r);
+  std::vector<double> xc_range(r);
   for (std::size_t i = 0; i < r; ++i) {
     xc_range[i] = 4.0 * xc_sim[i];
     if (i == 0) xc_range[i] = std::max(xc_range[i], s.u_limit + fx);  // bumpless enable sets x_c1
     if (!(xc_range[i] > 0)) xc_range[i] = 1.0;
-    sc[i] = pow2_ceil(xc_range[i]);
   }
   // scaled coefficients
   std::vector<std::vector<double>> phis(r, std::vector<double>(r));
@@ -275,9 +299,13 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
     f2s[j] = f2[j] * sx[j] / su;
     cmax = std::max(cmax, std::abs(f2s[j]));
   }
+  // |coef| * 2^qc < 2^31 (a coefficient of exactly 1.0 fits Q30)
   const int qc = std::min(30, 30 - std::max(0, static_cast<int>(std::ceil(std::log2(cmax)))));
-  // bounds of every dot product in scaled units (signals are within +-1 scaled by construction)
+  // bounds of every value and dot product in scaled units
   const double e_s = 2.0 * s.output_range / sy;
+  double bsig = std::max({e_s, s.u_limit / su});
+  for (std::size_t j = 0; j < n; ++j) bsig = std::max(bsig, s.state_range[j] / sx[j]);
+  for (std::size_t i = 0; i < r; ++i) bsig = std::max(bsig, xc_range[i] / sc[i]);
   double bu = 0;
   for (std::size_t i = 0; i < r; ++i) bu += std::abs(ccs[i]) * xc_range[i] / sc[i];
   for (std::size_t j = 0; j < n; ++j) bu += std::abs(f2s[j]) * s.state_range[j] / sx[j];
@@ -287,7 +315,7 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
     for (std::size_t j = 0; j < r; ++j) b += std::abs(phis[i][j]) * xc_range[j] / sc[j];
     bxc = std::max(bxc, b);
   }
-  const double bmax = std::max({bu, bxc, 2.0, e_s});
+  const double bmax = std::max({bu, bxc, bsig});
   const int qv = std::clamp(30 - static_cast<int>(std::ceil(std::log2(bmax))), 0, 30);
 
   std::ostringstream o;
@@ -310,9 +338,9 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
       << (i == 0 ? "; at least u_limit + sum |f_2j| range_j for the bumpless enable" : "") << "; scale 2^"
       << std::ilogb(sc[i]) << ")\n";
   }
-  o << "// Scaled signals are within +-1. Largest scaled coefficient " << fmt_d(cmax) << " -> coefficients Q" << qc
+  o << "// Largest scaled signal " << fmt_d(bsig) << ". Largest scaled coefficient " << fmt_d(cmax) << " -> coefficients Q" << qc
     << " (range +-2^" << 31 - qc << ").\n";
-  o << "// Largest dot-product bound (scaled): u_lin " << fmt_d(bu) << ", x_c update " << fmt_d(bxc) << " -> values Q"
+  o << "// Largest dot-product bound (scaled): u_lin (before saturation) " << fmt_d(bu) << ", x_c update " << fmt_d(bxc) << " -> values Q"
     << qv << " (range +-2^" << 31 - qv << ", margin x" << fmt_d(std::ldexp(1.0, 31 - qv) / bmax) << ");\n";
   o << "// int64 accumulators Q" << qv + qc << " stay below 2^" << std::fixed;
   o.precision(1);

@@ -1,0 +1,13 @@
+# Design tool tests (label: design).
+set(_spec "${PROJECT_SOURCE_DIR}/tools/design/specs/hydraulic.toml")
+imptrack_add_test(test_design.cpp LABEL design TIMEOUT 600
+  LIBS imptrack::design_core imptrack::model imptrack::firmware)
+target_compile_definitions(test_design PRIVATE IMPTRACK_SPEC="${_spec}")
+imptrack_add_command_test(design_bad_input LABEL design
+  COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/bad_input.sh" $<TARGET_FILE:imptrack_design> "${_spec}")
+imptrack_add_command_test(design_header_matches_tool LABEL design TIMEOUT 900
+  COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/check_header.sh" $<TARGET_FILE:imptrack_design> "${_spec}"
+          "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp")
+foreach(_sub paper analyze synthesize)
+  imptrack_add_command_test(design_help_${_sub} LABEL design COMMAND $<TARGET_FILE:imptrack_design> ${_sub} --help)
+endforeach()
