@@ -11,3 +11,4 @@ imptrack_add_command_test(design_header_matches_tool LABEL design TIMEOUT 900
 foreach(_sub paper analyze synthesize)
   imptrack_add_command_test(design_help_${_sub} LABEL design COMMAND $<TARGET_FILE:imptrack_design> ${_sub} --help)
 endforeach()
+imptrack_add_test(test_header_closed_loop.cpp LABEL design LIBS imptrack::model imptrack::firmware)

@@ -87,25 +87,26 @@ TEST(Certificate, FlippedF11UncertifiedWithRealCounterexample) {
   EXPECT_GT(max_re(ct_loop(q, f)), 0.0);  // independently unstable
 }
 
-TEST(Certificate, ClosedLoopPolynomialMatchesEigenvalues) {
-  // The interval closed-loop polynomial encloses det(sI - M) computed independently.
+TEST(Certificate, ClosedLoopPolynomialMatchesPaperEq25) {
+  // The interval closed-loop polynomial encloses the paper's eq. 25 coefficients at any q.
   const std::vector<double> t{0.3, 0.7, 0.2};
   const Poly p = closed_loop_poly(spec(), kPaperGains);
   const auto q = spec().to_q(t);
-  const Eigen::MatrixXd m = ct_loop(model::Q{q[0], q[1], q[2]}, kPaperGains);
-  const Eigen::VectorXcd ev = Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues();
-  Eigen::VectorXcd c = Eigen::VectorXcd::Zero(6);
-  c(0) = 1;
-  for (int k = 0; k < 5; ++k) {
-    Eigen::VectorXcd nc = Eigen::VectorXcd::Zero(6);
-    for (int i = 0; i <= k; ++i) {
-      nc(i) += c(i);
-      nc(i + 1) -= ev(k) * c(i);
-    }
-    c = nc;
-  }
+  const double q1 = q[0], q2 = q[1], q3 = q[2];
+  const double V = 468.0 / 1e6, A = 633.0 / 1e6, b = 1000, m = 12, ku = 0.0406e-3, d1 = 0, d2 = 0.04;
+  const double f11 = kPaperGains[0], f12 = kPaperGains[1], f21 = kPaperGains[2], f22 = kPaperGains[3],
+               f23 = kPaperGains[4];
+  const double w = q2 - f23 * ku * q3, mV = m * V;
+  const double g[6] = {
+      1.0,
+      d1 + (4 * m * q1 * w + b * V) / mV,
+      (4 * A * A * q1 - 4 * A * f22 * ku * q1 * q3 + 4 * b * q1 * w + 4 * d1 * m * q1 * w + b * d1 * V + d2 * m * V) / mV,
+      (4 * A * A * d1 * q1 - 4 * A * (f21 + d1 * f22) * ku * q1 * q3 + 4 * d2 * m * q1 * w + b * (4 * d1 * q1 * w + d2 * V)) / mV,
+      (4 * q1 * (b * d2 * w + A * A * d2 - A * (f12 + d1 * f21 + d2 * f22) * ku * q3)) / mV,
+      -4 * A * (f11 + d2 * f21) * ku * q1 * q3 / mV};
   for (int i = 0; i < 6; ++i) {
-    EXPECT_NEAR(p[static_cast<std::size_t>(i)].eval_mid(t), c(i).real(), 1e-6 * std::abs(c(i).real()) + 1e-9) << i;
+    const Interval enc = p[static_cast<std::size_t>(i)].eval(t);
+    EXPECT_NEAR(median(enc), g[i], 1e-10 * std::abs(g[i])) << i;
   }
 }
 

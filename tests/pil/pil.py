@@ -10,7 +10,7 @@
   pil.py symbols  --source DIR --target T                 no heap/stdio/exception symbols in the image
   pil.py probes   --source DIR --target T                 the link probes must fail to link
 
-Results go to build/<T>/pil/<M>/ (input.bin, expected.bin, pil_output.bin, *.json); tools/mcu-report
+--elf IMAGE measures another image of the same target (experiments). Results go to build/<T>/pil/<M>/ (input.bin, expected.bin, pil_output.bin, *.json); tools/mcu-report
 collects them.
 
 Instruction counting: QEMU 7.2 TCG with -singlestep (one guest instruction per translation
