@@ -20,3 +20,5 @@ imptrack_add_command_test(sil_hal_socketcan_vcan LABEL sil TIMEOUT 300
           $<TARGET_FILE:hal_vcan_check> --out "${_out}")
 imptrack_add_command_test(sil_with_vcan_selftest LABEL sil TIMEOUT 400
   COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/with-vcan-selftest.sh" "${IMPTRACK_WITH_VCAN}" "${CMAKE_CURRENT_BINARY_DIR}/with-vcan-selftest.out")
+# One VM (or namespace) at a time: they share the two cores with every other test.
+set_tests_properties(sil_hal_socketcan_vcan sil_with_vcan_selftest PROPERTIES RESOURCE_LOCK vcan)

@@ -7,3 +7,10 @@ foreach(t lockstep_box determinism realtime)
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sil_e2e.sh ${t} ${CMAKE_CURRENT_BINARY_DIR}/out-${t})
   set_tests_properties(sil_${t} PROPERTIES ENVIRONMENT "${sil_env}" RESOURCE_LOCK vcan)
 endforeach()
+
+# imptrack-timing's consistency checks on the candump log of a real SIL run (the determinism
+# test's first run).
+set_tests_properties(sil_determinism PROPERTIES FIXTURES_SETUP sil_log)
+add_test(NAME timing_real_sil_log COMMAND test_timing_sil_log)
+set_tests_properties(timing_real_sil_log PROPERTIES LABELS "sil;timing" FIXTURES_REQUIRED sil_log
+  ENVIRONMENT "IMPTRACK_SIL_CANDUMP_LOG=${CMAKE_CURRENT_BINARY_DIR}/out-determinism/a/candump.log")

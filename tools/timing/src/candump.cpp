@@ -40,11 +40,12 @@ bool parse_timestamp(std::string_view t, std::int64_t& ns) noexcept {
   std::int64_t sec = 0;
   std::size_t int_digits = 0;
   while (i < t.size() && t[i] >= '0' && t[i] <= '9') {
-    if (++int_digits > 11) return false;  // > 3000 years: not a timestamp
+    if (++int_digits > 10) return false;  // > 300 years: not a timestamp
     sec = sec * 10 + (t[i] - '0');
     ++i;
   }
-  if (int_digits == 0) return false;
+  // Seconds must convert to int64 nanoseconds without overflow (found by fuzz_candump_parser).
+  if (int_digits == 0 || sec > 9'000'000'000) return false;
   std::int64_t frac = 0;
   int frac_digits = 0;
   if (i < t.size()) {
