@@ -9,7 +9,8 @@
 //     SensorCounter). --delay 0: COMMAND(k) acts over [kT, (k+1)T); --delay 1: over
 //     [(k+1)T, (k+2)T). Deterministic: the CSV depends on nothing but the inputs.
 //   realtime: cycles on CLOCK_MONOTONIC absolute deadlines; a command is applied when it
-//     arrives, to within 1/10 of a period (the period is integrated in 10 exact sub-steps).
+//     arrives, to within 1/substeps of a period (--substeps exact sub-steps per period, 10 by
+//     default).
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -151,6 +152,11 @@ int main(int argc, char** argv) {
   app.add_option("--command-loss-periods", o.command_loss_periods,
                  "realtime: periods without a valid COMMAND before the reaction")
       ->capture_default_str();
+  app.add_option("--substeps", o.substeps,
+                 "realtime: exact sub-steps per period; a command acts from the next sub-step "
+                 "boundary after its arrival (resolution T / substeps)")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
   app.add_option("--window", o.window_s, "error statistics over the last window, s")
       ->capture_default_str();
   std::string list_spec;
@@ -252,14 +258,9 @@ int main(int argc, char** argv) {
   long since_reset = kResetEvery;
   long periods_without_command = 0;
 
-  hal::PeriodicTimer timer;
-  if (o.realtime) {
-    if (const hal::Status ts = timer.start(static_cast<std::int64_t>(t_s * 1e9 + 0.5)); !ts.ok()) {
-      std::fprintf(stderr, "imptrack-plant: timer: %s\n", hal::to_string(ts.code));
-      return 1;
-    }
-  }
   const std::int64_t sub_ns = static_cast<std::int64_t>(t_s / sub * 1e9 + 0.5);
+  const std::int64_t period_ns_rt = sub_ns * sub;
+  std::int64_t grid_t0 = 0, grid_k = 0, grid_overruns = 0;
 
   auto decode_command = [&](const hal::CanFrame& f, proto::CommandMsg& c) {
     if (f.error) return false;
@@ -377,7 +378,25 @@ int main(int argc, char** argv) {
     } else {
       // Integrate this period in sub-steps; commands take effect at the next sub-step boundary
       // after their arrival.
-      const std::int64_t period_start = hal::monotonic_ns();
+      // Periods on an absolute CLOCK_MONOTONIC grid t0 + k T: the sub-step boundaries are
+      // deadlines on that grid (receive_until sleeps until each), so the last boundary of a
+      // period is the start of the next and the rate does not drift with the work done. A
+      // period that starts more than one period late re-anchors the grid (counted). t0 is half
+      // a period after the firmware's STATUS frame, so SENSOR frames arrive mid-way between two
+      // firmware cycles.
+      if (k == 0) grid_t0 = hal::monotonic_ns() + period_ns_rt / 2;
+      std::int64_t period_start = grid_t0 + grid_k * period_ns_rt;
+      // Late periods catch up (their sub-step deadlines have passed, so they run back to
+      // back): the mean rate stays the control rate. Only a stall of more than kMaxCatchUp
+      // periods re-anchors the grid and loses those periods (counted in grid_overruns).
+      constexpr std::int64_t kMaxCatchUp = 50;
+      if (const std::int64_t late = hal::monotonic_ns() - period_start;
+          late > kMaxCatchUp * period_ns_rt) {
+        grid_t0 += (late / period_ns_rt) * period_ns_rt;
+        period_start = grid_t0 + grid_k * period_ns_rt;
+        ++grid_overruns;
+      }
+      ++grid_k;
       if (csv) {
         std::fprintf(csv.get(), "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%s,%.6f,%.9e\n", k, t, yr, x(0),
                      x(1), x(2), plant.disturbance(), "nan", u_applied, e);
@@ -413,7 +432,6 @@ int main(int argc, char** argv) {
       } else {
         periods_without_command = 0;
       }
-      (void)timer.wait();
     }
     ++st.steps;
     counter = static_cast<std::uint8_t>((counter + 1) % proto::kCounterModulo);
@@ -442,7 +460,8 @@ int main(int argc, char** argv) {
       {"fault_resets", st.fault_resets},
       {"command_loss_events", st.command_loss_events},
       {"fw_fault_commands", st.fw_fault_commands},
-      {"kernel_drops", port.stats().rx_kernel_drops}};
+      {"kernel_drops", port.stats().rx_kernel_drops},
+      {"grid_overruns", grid_overruns}};
   if (!o.summary_path.empty()) std::ofstream(o.summary_path) << j.dump(2) << "\n";
   std::fprintf(stderr, "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e m, peak |u| = %.3f V\n",
                o.name.c_str(), st.steps, o.window_s, st.max_abs_error_window, st.peak_abs_u);

@@ -165,13 +165,51 @@ TEST(Axis, ImplausibleSampleEntersTheSafeStateAtOnce) {
   EXPECT_EQ(c.axis.fault(), FaultCode::kSensorImplausible);
 }
 
+TEST(Axis, StuckSensorEntersTheSafeState) {
+  Bench b;
+  b.run_until_running();
+  int cycles = 0;
+  while (b.axis.running() && cycles < 200) {
+    b.step(0.0);  // the same position, velocity and pressure every cycle
+    ++cycles;
+  }
+  EXPECT_EQ(b.axis.fault(), FaultCode::kSensorImplausible);
+  EXPECT_GE(cycles, 49);  // 50 identical samples in a row trip the check
+  EXPECT_LE(cycles, 51);
+}
+
+TEST(Axis, RecoversAfterAnImplausibleJumpOnceTheDataSettles) {
+  Bench b;
+  b.run_until_running();
+  ASSERT_TRUE(b.step(0.0));
+  ASSERT_TRUE(b.step(0.05));  // a 50 mm jump: implausible
+  ASSERT_EQ(b.axis.fault(), FaultCode::kSensorImplausible);
+  // Samples near the new value are plausible again (the rate check compares with the previous
+  // sample, not with the last plausible one), so a fault reset brings the axis back.
+  for (int i = 0; i < 30; ++i) b.step(0.05 + 1e-5 * i);
+  b.enable = false;
+  b.step(0.0503);
+  b.enable = true;
+  for (int i = 0; i < 30 && !b.axis.running(); ++i) b.step(0.0504 + 1e-5 * i);
+  EXPECT_TRUE(b.axis.running());
+}
+
+TEST(Axis, RateLimitScalesWithLostSamples) {
+  Bench b;
+  b.run_until_running();
+  ASSERT_TRUE(b.step(0.0));
+  b.counter = static_cast<std::uint8_t>((b.counter + 1) % 16);  // one SENSOR lost
+  ASSERT_TRUE(b.step(0.0018));  // 1.8 mm over two periods: within 2 x 1 mm
+  EXPECT_TRUE(b.axis.running());
+}
+
 TEST(Axis, RecoveryNeedsValidCyclesAndAFaultReset) {
   Bench b;
   b.run_until_running();
   for (int i = 0; i < 3; ++i) (void)b.axis.cycle(b.out);
   ASSERT_EQ(b.axis.state(), ControllerState::kFault);
   // Valid data again, enable held high: no restart without a rising edge.
-  for (int i = 0; i < 60; ++i) b.step(0.0);
+  for (int i = 0; i < 60; ++i) b.step(1e-6 * i);
   EXPECT_FALSE(b.axis.running());
   // Fault reset: EnableRequest low for one cycle, then high.
   b.enable = false;

@@ -13,8 +13,9 @@
 //   1. E2E check of SENSOR and REFERENCE (imptrack/protocol/e2e.hpp: CRC with data ID, alive
 //      counter, windowed NODATA/INIT/VALID/INVALID state machine). Frames failing length or CRC
 //      are counted and dropped: the controller never sees them.
-//   2. Plausibility of the sensor values: inside the configured ranges, and the position step
-//      since the last accepted sample below the configured maximum (rate of change).
+//   2. Plausibility of the sensor values: inside the configured ranges, the position step since
+//      the previous sample below the configured maximum per cycle (rate of change, scaled by
+//      lost samples), and not frozen (all three values repeating for `stuck_cycles` cycles).
 //   3. Supervision (fault reaction in the manner of CiA 402): running, the controller steps on
 //      each new valid sample; sensor or reference data not VALID for `invalid_cycles_to_safe`
 //      consecutive cycles, or one implausible sample, enters the safe state in that same cycle:
@@ -57,6 +58,10 @@ struct SupervisorConfig {
   double velocity_limit_mps = 0.75;
   double pressure_limit_pa = 15e6;
   double max_position_step_m = 1e-3;  // per cycle: 1 m/s at 1 kHz, above the velocity range
+  // A sensor whose position, velocity and pressure all repeat exactly for this many cycles
+  // while the axis runs is stuck (a live hydraulic axis always moves by more than one LSB of
+  // pressure); 0 disables the check.
+  std::uint16_t stuck_cycles = 50;
 };
 
 struct AxisCounters {
@@ -174,12 +179,25 @@ class Axis {
 
     bool plausible = true;
     if (new_sample) {
-      plausible = is_plausible(sensor_in_);
-      if (!plausible) ++counters_.implausible;
-      if (plausible) {
-        last_position_ = sensor_in_.position;
-        have_last_position_ = true;
+      // The rate-of-change limit scales with the samples lost since the last one; after a
+      // WRONG_SEQUENCE there is no reference sample to compare with.
+      const std::int32_t steps = s_check == E2ECheck::kOkSomeLost ? gap_ + 1 : 1;
+      if (s_check == E2ECheck::kWrongSequence) have_last_position_ = false;
+      plausible = is_plausible(sensor_in_, steps);
+      if (running_ && cfg_.stuck_cycles > 0) {
+        const bool same = have_last_position_ && sensor_in_.position == last_position_ &&
+                          sensor_in_.velocity == last_velocity_ &&
+                          sensor_in_.pressure == last_pressure_;
+        stuck_run_ = same ? static_cast<std::uint16_t>(stuck_run_ + 1u) : 0;
+        if (stuck_run_ >= cfg_.stuck_cycles) plausible = false;
       }
+      if (!plausible) ++counters_.implausible;
+      // Every sample that passed its CRC is the reference for the next rate check, plausible or
+      // not: otherwise one implausible jump would make every later sample implausible too.
+      last_position_ = sensor_in_.position;
+      last_velocity_ = sensor_in_.velocity;
+      last_pressure_ = sensor_in_.pressure;
+      have_last_position_ = true;
     }
     const bool data_valid = sensor_e2e_.valid() && reference_e2e_.valid();
     const bool usable = new_sample && plausible && data_valid &&
@@ -284,14 +302,15 @@ class Axis {
     return v < 0 ? (v == -2147483647 - 1 ? 2147483647 : -v) : v;
   }
 
-  constexpr bool is_plausible(const protocol::SensorMsg& s) const noexcept {
+  constexpr bool is_plausible(const protocol::SensorMsg& s, std::int32_t steps) const noexcept {
     if (abs32(s.position) > pos_limit_ || abs32(s.velocity) > vel_limit_ ||
         abs32(s.pressure) > pres_limit_) {
       return false;
     }
     if (have_last_position_) {
       const std::int64_t step = std::int64_t{s.position} - last_position_;
-      if (step > step_limit_ || step < -std::int64_t{step_limit_}) return false;
+      const std::int64_t limit = std::int64_t{step_limit_} * steps;
+      if (step > limit || step < -limit) return false;
     }
     return true;
   }
@@ -306,6 +325,7 @@ class Axis {
     ctrl_.disable();  // null command from now on, internal model frozen
     running_ = false;
     fault_ = f;
+    stuck_run_ = 0;
     edge_seen_ = false;
     ++counters_.safe_state_entries;
   }
@@ -316,9 +336,9 @@ class Axis {
     if (c == E2ECheck::kRepeated) ++counters_.sensor_repeated;
     if (c == E2ECheck::kOkSomeLost || c == E2ECheck::kWrongSequence) {
       const unsigned now = sensor_in_.counter, before = last_counter_;
-      const auto gap = static_cast<std::uint8_t>((now + protocol::kCounterModulo - before - 1u) %
-                                                 protocol::kCounterModulo);
-      counters_.sensor_lost += gap;
+      gap_ = static_cast<std::uint8_t>((now + protocol::kCounterModulo - before - 1u) %
+                                       protocol::kCounterModulo);
+      counters_.sensor_lost += gap_;
     }
     if (sensor_decode_ == protocol::DecodeError::kOk) last_counter_ = sensor_in_.counter;
   }
@@ -349,7 +369,11 @@ class Axis {
   bool edge_seen_ = false;
 
   std::int32_t last_position_ = 0;
+  std::int32_t last_velocity_ = 0;
+  std::int32_t last_pressure_ = 0;
   bool have_last_position_ = false;
+  std::uint16_t stuck_run_ = 0;
+  std::uint8_t gap_ = 0;  // samples lost before the current one (OK_SOME_LOST)
   std::uint8_t last_counter_ = 0;
   std::uint8_t invalid_run_ = 0;
   std::uint16_t valid_run_ = 0;
