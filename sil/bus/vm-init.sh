@@ -46,8 +46,18 @@ mount -o bind /dev /newroot/dev || die "mount /dev"
 mkdir -p /dev/pts /dev/shm
 mount -t devpts devpts /newroot/dev/pts 2>/dev/null
 mount -t tmpfs tmpfs /newroot/dev/shm 2>/dev/null
+# /tmp is a fresh writable tmpfs, but what the host had in /tmp stays visible (read-only, each
+# top-level entry bound back in): a checkout or build tree under /tmp must work in the guest.
+mkdir -p /hosttmp
+mount -o bind /newroot/tmp /hosttmp 2>/dev/null
 for d in /tmp /run /var/tmp; do
   mount -t tmpfs -o mode=1777 tmpfs "/newroot$d" 2>/dev/null
+done
+for e in /hosttmp/* /hosttmp/.[!.]*; do
+  [ -e "$e" ] || continue
+  t="/newroot/tmp/${e#/hosttmp/}"
+  if [ -d "$e" ]; then mkdir -p "$t"; else : > "$t"; fi
+  mount -o bind "$e" "$t" 2>/dev/null
 done
 
 # Writable exports, each at its host path ("tag path" lines); the job share last.
