@@ -36,6 +36,11 @@ build_preset() {
     cmake --preset "$preset" >/dev/null || die "cmake configure failed for preset $preset"
   fi
   log "building preset $preset"
-  cmake --build --preset "$preset" -- -j"$(nproc)" | grep -Ev '^\[[0-9]+/[0-9]+\] ' || true
-  [ "${PIPESTATUS[0]}" -eq 0 ] || die "build failed for preset $preset"
+  local blog status
+  blog=$(mktemp)
+  cmake --build --preset "$preset" -- -j"$(nproc)" > "$blog" 2>&1
+  status=$?
+  grep -Ev '^\[[0-9]+/[0-9]+\] ' "$blog" | grep -Ev '^ninja: (no work to do|Entering)' || true
+  rm -f "$blog"
+  [ "$status" -eq 0 ] || die "build failed for preset $preset"
 }

@@ -24,8 +24,8 @@ constexpr Table make_table() noexcept {
   for (unsigned i = 0; i < 256; ++i) {
     auto crc = static_cast<std::uint8_t>(i);
     for (int b = 0; b < 8; ++b) {
-      crc = (crc & 0x80u) ? static_cast<std::uint8_t>((crc << 1) ^ 0x1Du)
-                          : static_cast<std::uint8_t>(crc << 1);
+      crc = (crc & 0x80u) ? static_cast<std::uint8_t>((static_cast<unsigned>(crc) << 1) ^ 0x1Du)
+                          : static_cast<std::uint8_t>(static_cast<unsigned>(crc) << 1);
     }
     t.v[i] = crc;
   }

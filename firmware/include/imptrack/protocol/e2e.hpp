@@ -128,7 +128,7 @@ class E2EReceiver {
   constexpr void push(E2ECheck r) noexcept {
     const bool ok = r == E2ECheck::kOk || r == E2ECheck::kOkSomeLost;
     // history_: bit i = result i cycles ago was ok; count_ results held (<= window).
-    history_ = static_cast<std::uint16_t>((history_ << 1) | (ok ? 1u : 0u));
+    history_ = static_cast<std::uint16_t>((static_cast<unsigned>(history_) << 1) | (ok ? 1u : 0u));
     if (count_ < cfg_.window) ++count_;
     const std::uint16_t mask =
         static_cast<std::uint16_t>(cfg_.window >= 16 ? 0xFFFFu : ((1u << cfg_.window) - 1u));
