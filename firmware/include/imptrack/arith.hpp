@@ -4,8 +4,8 @@
 // gives each (Value, Coef) pair an accumulator so that a dot product is rounded once, at the end:
 //   - float / double: the accumulator is the value type; operation order is fixed (left to
 //     right, multiply then add), so builds that pin -ffp-contract=off agree bit for bit;
-//   - Fixed<QV> signals with Fixed<QC> coefficients: an int64 holding Q(QV+QC), saturating at
-//     the int64 limits, rounded to nearest into Fixed<QV> once per dot product.
+//   - Fixed<QV> signals with Fixed<QC> coefficients: an int64 holding Q(QV+QC), saturated at
+//     +-2^62, rounded to nearest into Fixed<QV> once per dot product.
 #pragma once
 
 #include <cstdint>
@@ -47,8 +47,7 @@ struct Arith<Fixed<QV>, Fixed<QC>> {
     return fixed_detail::saturating_add64(acc, std::int64_t{v.raw()} * (std::int64_t{1} << QC));
   }
   static constexpr Value round(Acc acc) noexcept {
-    return Value::from_raw(fixed_detail::saturate32(
-        fixed_detail::round_shift(fixed_detail::clamp_acc(acc), QC)));
+    return Value::from_raw(fixed_detail::saturate32(fixed_detail::round_shift(acc, QC)));
   }
   static constexpr bool is_finite(Fixed<QV>) noexcept { return true; }
 };

@@ -27,7 +27,7 @@ constexpr std::int32_t saturate32(std::int64_t v) noexcept {
 
 // Round-to-nearest division by 2^shift, ties away from zero. Requires |v| < 2^63 - 2^62 so that
 // the negation and the added half cannot overflow; every caller passes a value bounded by
-// 2^62 (a product of two int32) or an accumulator passed through clamp_acc below.
+// 2^62 (a product of two int32) or a saturated accumulator (see saturating_add64 below).
 constexpr std::int64_t round_shift(std::int64_t v, int shift) noexcept {
   if (shift <= 0) return v;
   const std::int64_t half = std::int64_t{1} << (shift - 1);
@@ -35,9 +35,8 @@ constexpr std::int64_t round_shift(std::int64_t v, int shift) noexcept {
   return -((-v + half) >> shift);
 }
 
-// Accumulators saturate at the int64 limits (one overflow test per addition, cheap on every
-// target); round_shift's precondition is restored by clamp_acc, once per dot product, before
-// rounding.
+// Accumulators saturate at +-2^62 so that round_shift's preconditions always hold and no int64
+// operation can overflow.
 inline constexpr std::int64_t kAccLimit = std::int64_t{1} << 62;
 
 constexpr std::int64_t clamp_acc(std::int64_t v) noexcept {
@@ -46,13 +45,9 @@ constexpr std::int64_t clamp_acc(std::int64_t v) noexcept {
   return v;
 }
 
+// Both operands are already within +-2^62, so their sum fits in int64 before clamping.
 constexpr std::int64_t saturating_add64(std::int64_t a, std::int64_t b) noexcept {
-  std::int64_t r = 0;
-  if (__builtin_add_overflow(a, b, &r)) {
-    return b > 0 ? std::numeric_limits<std::int64_t>::max()
-                 : std::numeric_limits<std::int64_t>::min();
-  }
-  return r;
+  return clamp_acc(clamp_acc(a) + clamp_acc(b));
 }
 
 constexpr double pow2(int e) noexcept {
