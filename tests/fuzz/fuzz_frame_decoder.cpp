@@ -14,6 +14,7 @@
 #include "imptrack/fixed.hpp"
 #include "imptrack/protocol/e2e.hpp"
 #include "imptrack/protocol/messages.hpp"
+#include "imptrack_test/axis_params.hpp"
 
 namespace {
 
@@ -22,20 +23,7 @@ using namespace imptrack::protocol;
 
 template <typename V, typename C>
 ControllerParams<V, C, 3, 2> params(const Scaling<3, 2>& s) {
-  ControllerParams<double, double, 3, 2> p{};
-  p.phi[0][0] = 1.0;
-  p.phi[0][1] = 1e-3;
-  p.phi[1][0] = -4e-8;
-  p.phi[1][1] = 1.0;
-  p.gamma[0] = -0.07;
-  p.gamma[1] = -0.14;
-  p.c_c[0] = 1.0;
-  p.f2[0] = -35.0;
-  p.f2[1] = -1.7;
-  p.f2[2] = -8e-7;
-  p.u_min = -10.0;
-  p.u_max = 10.0;
-  return convert_params<V, C>(p, s);
+  return convert_params<V, C>(test::axis_params(), s);
 }
 
 constexpr std::int32_t kLimitRaw = 20000;  // 10 V / 0.0005 V

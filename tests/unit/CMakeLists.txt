@@ -12,3 +12,4 @@ if(EXISTS "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz
   imptrack_add_test(test_generated_design.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
 endif()
 imptrack_add_test(test_axis.cpp LABEL unit LIBS imptrack::firmware)
+target_include_directories(test_axis PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

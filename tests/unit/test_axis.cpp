@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "imptrack/protocol/messages.hpp"
+#include "imptrack_test/axis_params.hpp"
 
 namespace imptrack::app {
 namespace {
@@ -13,19 +14,7 @@ using namespace protocol;
 using AxisD = Axis<double, double>;
 
 AxisD::Ctrl make_controller() {
-  AxisD::Ctrl::Params p{};
-  p.phi[0][0] = 1.0;
-  p.phi[0][1] = 1e-3;
-  p.phi[1][0] = -4e-5;
-  p.phi[1][1] = 1.0;
-  p.gamma[0] = -0.07;
-  p.gamma[1] = -0.14;
-  p.c_c[0] = 1.0;
-  p.f2[0] = -35.0;
-  p.f2[1] = -1.7;
-  p.f2[2] = -8e-7;
-  p.u_min = -10.0;
-  p.u_max = 10.0;
+  const auto p = test::axis_params();
   AxisD::Ctrl c;
   EXPECT_EQ(AxisD::Ctrl::create(p, c), Status::kOk);
   return c;
