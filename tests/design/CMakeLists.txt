@@ -1,8 +1,11 @@
 # Design tool tests (label: design).
+find_package(nlohmann_json REQUIRED)
 set(_spec "${PROJECT_SOURCE_DIR}/tools/design/specs/hydraulic.toml")
 imptrack_add_test(test_design.cpp LABEL design TIMEOUT 600
-  LIBS imptrack::design_core imptrack::model imptrack::firmware)
-target_compile_definitions(test_design PRIVATE IMPTRACK_SPEC="${_spec}")
+  LIBS imptrack::design_core imptrack::model imptrack::firmware nlohmann_json::nlohmann_json)
+target_compile_definitions(test_design PRIVATE IMPTRACK_SPEC="${_spec}"
+                           IMPTRACK_DESIGN_TOOL="$<TARGET_FILE:imptrack_design>")
+add_dependencies(test_design imptrack_design)  # Report.* runs the tool
 imptrack_add_command_test(design_bad_input LABEL design
   COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/bad_input.sh" $<TARGET_FILE:imptrack_design> "${_spec}")
 imptrack_add_command_test(design_header_matches_tool LABEL design TIMEOUT 900

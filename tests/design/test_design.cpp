@@ -1,11 +1,19 @@
 // Tests of the design tool core and of the generated firmware header (label: design).
+#include <sys/resource.h>
+
 #include <cmath>
 #include <complex>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <random>
+#include <sstream>
+#include <string>
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <nlohmann/json.hpp>
 
 #include "design.hpp"
 #include "imptrack/model/controller_design.hpp"
@@ -117,31 +125,76 @@ TEST(Sampled, PaperGainsUnstableAt1kHzStableAt10kHz) {
   EXPECT_GT(rho10k, 0.999);
 }
 
-TEST(Discretisation, ZohMatchesSeriesExpansion) {
-  const model::StateSpace p = model::hydraulic_model(model::kQMax);
-  const double t = 1e-3;
-  Eigen::MatrixXd ad, bd;
-  zoh_balanced(p.a, p.b, t, ad, bd);
-  // exp(A T) = sum (A T)^k / k!, int_0^T exp(A s) ds B = sum A^k T^(k+1) / (k+1)! B
-  Eigen::MatrixXd term = Eigen::MatrixXd::Identity(3, 3), e = term;
-  Eigen::MatrixXd iterm = Eigen::MatrixXd::Identity(3, 3) * t, ie = iterm;
+namespace {
+// Zero-order hold by the plain Taylor series, independent of the tool's and the model library's
+// exponential (no balancing, no Pade): exp(A T) = sum (A T)^k / k!,
+// int_0^T exp(A s) ds B = sum A^k T^(k+1) / (k+1)! B.
+void zoh_series(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double t, Eigen::MatrixXd& ad, Eigen::MatrixXd& bd) {
+  const Eigen::Index n = a.rows();
+  Eigen::MatrixXd term = Eigen::MatrixXd::Identity(n, n), iterm = Eigen::MatrixXd::Identity(n, n) * t;
+  ad = term;
+  Eigen::MatrixXd ie = iterm;
   for (int k = 1; k < 80; ++k) {
-    term = term * p.a * t / k;
-    e += term;
-    iterm = iterm * p.a * t / (k + 1);
+    term = term * a * t / k;
+    ad += term;
+    iterm = iterm * a * t / (k + 1);
     ie += iterm;
   }
-  const Eigen::VectorXd bs = ie * p.b;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) {
-      EXPECT_NEAR(ad(i, j), e(i, j), 1e-9 * std::max(1.0, std::abs(e(i, j)))) << i << "," << j;
+  bd = ie * b;
+}
+}  // namespace
+
+TEST(Discretisation, ToolLoopMatchesSeriesExpansion) {
+  // The tool's sampled-data loop (sd_closed_loop: plant ZOH, compensator ZOH, delay 0 and 1)
+  // against a loop assembled here from the sil model's plant and the series expansion.
+  const std::vector<double> f{-3.5e6, -3.5e5, -2.6e3, -2.4, -6e-7};
+  for (const double ts : {1e-3, 8e-3}) {
+    for (const auto& t : vertices_t(spec())) {
+      const auto qv = spec().to_q(t);
+      const model::StateSpace p = model::hydraulic_model(model::Q{qv[0], qv[1], qv[2]});
+      Eigen::MatrixXd ad, bd, phi, gam;
+      zoh_series(p.a, p.b, ts, ad, bd);
+      Eigen::Matrix2d ac;
+      ac << 0.0, 1.0, -0.04, 0.0;  // A_c of eq. 13 for d = (0, 0.04)
+      Eigen::Vector2d bc(f[1], f[0]);
+      zoh_series(ac, bc, ts, phi, gam);
+      const Eigen::RowVector3d f2(f[2], f[3], f[4]);
+      for (int delay : {0, 1}) {
+        Eigen::MatrixXd m = Eigen::MatrixXd::Zero(5 + delay, 5 + delay);
+        if (delay == 0) {
+          m.topLeftCorner(3, 3) = ad + bd * f2;
+          m.block(0, 3, 3, 1) = bd;  // c_c = [1 0]
+        } else {
+          m.topLeftCorner(3, 3) = ad;
+          m.block(0, 5, 3, 1) = bd;
+          m.block(5, 0, 1, 3) = f2;
+          m(5, 3) = 1.0;
+        }
+        m.block(3, 0, 2, 3) = gam * p.c;
+        m.block(3, 3, 2, 2) = phi;
+        const Eigen::MatrixXd tool = sd_closed_loop(spec(), f, t, ts, delay);
+        ASSERT_EQ(tool.rows(), m.rows());
+        for (Eigen::Index i = 0; i < m.rows(); ++i) {
+          for (Eigen::Index j = 0; j < m.cols(); ++j) {
+            EXPECT_NEAR(tool(i, j), m(i, j), 1e-9 * std::max(1e-9, std::abs(m(i, j)))) << i << "," << j << " T " << ts;
+          }
+        }
+      }
     }
-    EXPECT_NEAR(bd(i, 0), bs(i), 1e-9 * std::max(1e-12, std::abs(bs(i)))) << i;
   }
-  // internal model: the ZOH compensator keeps its eigenvalues at exp(+-j 0.2 T)
+  // The header's compensator: series expansion, and eigenvalues exactly exp(+-j 0.2 T).
   const auto& k = params::hydraulic_1khz::kDouble;
+  Eigen::Matrix2d ac;
+  ac << 0.0, 1.0, -0.04, 0.0;
+  const auto& g = params::hydraulic_1khz::kGains;
+  Eigen::MatrixXd phi_s, gam_s;
+  zoh_series(ac, Eigen::Vector2d(g[1], g[0]), 1e-3, phi_s, gam_s);
   Eigen::Matrix2d phi;
   phi << k.phi[0][0], k.phi[0][1], k.phi[1][0], k.phi[1][1];
+  for (int i = 0; i < 2; ++i) {
+    for (int j = 0; j < 2; ++j) EXPECT_NEAR(phi(i, j), phi_s(i, j), 1e-15);
+    EXPECT_NEAR(k.gamma[i], gam_s(i, 0), 1e-12 * std::abs(gam_s(i, 0)));
+  }
   const Eigen::Vector2cd ev = Eigen::EigenSolver<Eigen::Matrix2d>(phi, false).eigenvalues();
   for (int i = 0; i < 2; ++i) {
     EXPECT_NEAR(std::abs(ev(i)), 1.0, 1e-12);
@@ -164,11 +217,12 @@ TEST(Header, SynthesizedDesignStableAt1000RandomQ) {
                      box.lo.ktp + (box.hi.ktp - box.lo.ktp) * u01(rng),
                      box.lo.kf + (box.hi.kf - box.lo.kf) * u01(rng)};
     const model::StateSpace p = model::hydraulic_model(q);
-    const model::Discrete pd = model::zoh(p.a, p.b, ts);
+    Eigen::MatrixXd ad, bd;
+    zoh_series(p.a, p.b, ts, ad, bd);  // independent of the tool's (and the model's) ZOH
     // state [x (3), x_c (2), u_prev]: the command computed at k is applied at k + 1
     Eigen::MatrixXd m = Eigen::MatrixXd::Zero(6, 6);
-    m.topLeftCorner(3, 3) = pd.ad;
-    m.block(0, 5, 3, 1) = pd.bd;
+    m.topLeftCorner(3, 3) = ad;
+    m.block(0, 5, 3, 1) = bd;
     for (int a = 0; a < 2; ++a) {
       for (int b = 0; b < 2; ++b) m(3 + a, 3 + b) = h::kDouble.phi[a][b];
       for (int j = 0; j < 3; ++j) m(3 + a, j) = h::kDouble.gamma[a] * p.c(j);
@@ -279,4 +333,165 @@ TEST(Generality, CharpolyMatchesEigenForRandomMatrix) {
     for (double c : p) val = val * ev(k) + c;
     EXPECT_LT(std::abs(val), 1e-8);
   }
+}
+
+// ---- prover memory and budget (regression: synthesize at low rates was reported to grow to
+// ~22 GB at the eps-interval step; the prover is depth first, its budget counts boxes created)
+
+namespace {
+long peak_rss_kb() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss;  // kB on Linux
+}
+}  // namespace
+
+TEST(Certificate, MemoryBoundedWithLargeBudget) {
+  // Positive with a tiny margin at an interior point off the dyadic grid: undecidable within the
+  // budget. The pending boxes must stay within 1 + 40 * l whatever the budget.
+  const std::size_t l = 3;
+  MPoly p = MPoly::constant(l, 1e-9);
+  for (std::size_t i = 0; i < l; ++i) {
+    const MPoly d = MPoly::affine_var(l, i, -1.0 / 3.0, 1.0);
+    p = p + d * d;
+  }
+  const long budget = 200000;
+  const Certificate c = prove_positive({p}, {"p"}, std::vector<bool>(l, true), budget);
+  EXPECT_FALSE(c.certified);
+  EXPECT_TRUE(c.budget_exhausted);
+  EXPECT_EQ(c.stop, Certificate::Stop::kBudget);
+  EXPECT_LE(c.boxes, budget);
+  EXPECT_GT(c.boxes, budget - 3);
+  EXPECT_EQ(c.pending_bound, 1 + 40 * static_cast<long>(l));
+  EXPECT_LE(c.max_pending, c.pending_bound);
+  EXPECT_GT(c.proven_fraction, 0.0);  // the proven part is reported
+  EXPECT_LT(c.proven_fraction, 1.0);
+  EXPECT_TRUE(c.counter_t.empty());
+  // a condition that is exactly 0 at a corner: undecided quickly, not a counterexample
+  const MPoly t0 = MPoly::affine_var(l, 0, 0.0, 1.0);
+  const Certificate z = prove_positive({t0}, {"t0"}, std::vector<bool>(l, true), budget);
+  EXPECT_EQ(z.stop, Certificate::Stop::kTooSmall);
+  EXPECT_LE(z.max_pending, z.pending_bound);
+  EXPECT_LT(z.boxes, 1000);
+}
+
+TEST(StepIntervals, LowRatesBoundedAndReported) {
+  // synthesize + the eps-interval step at the rates of the report (125 Hz and 50 Hz, delay 1)
+  const Chain ch = find_chain(spec());
+  const long rss0 = peak_rss_kb();
+  for (const double rate : {125.0, 50.0}) {
+    const SynthResult sr = synthesize(spec(), rate, 1);
+    const auto iv = step_intervals(spec(), ch, sr.eps);
+    ASSERT_EQ(iv.size(), 5u);
+    for (const auto& si : iv) {
+      EXPECT_LE(si.boxes, kStepAttempts * kStepBoxBudget) << rate << " step " << si.step;
+      EXPECT_LE(si.max_pending, 1 + 40 * static_cast<long>(spec().l() + 1)) << rate << " step " << si.step;
+      EXPECT_FALSE(si.status.empty());
+      EXPECT_TRUE(si.certified || si.status.rfind("not proven", 0) == 0) << si.status;
+      EXPECT_TRUE(si.given_inside) << rate << " step " << si.step;
+      if (si.certified) {
+        EXPECT_LT(si.cert_lo, si.cert_hi);
+        EXPECT_GE(si.cert_lo, si.inf_grid);
+        EXPECT_LE(si.cert_hi, si.sup_grid);
+      }
+    }
+  }
+  // 125 Hz: eps5's robust set on the scan has two components; the design's eps5 is in the second
+  const SynthResult s125 = synthesize(spec(), 125.0, 1);
+  const auto iv = step_intervals(spec(), ch, s125.eps);
+  EXPECT_GE(iv[4].components.size(), 2u);
+  EXPECT_GT(iv[4].inf_grid, 0.0);
+  const long rss1 = peak_rss_kb();
+  EXPECT_LT(rss1 - rss0, 200 * 1024) << "peak RSS grew by " << rss1 - rss0 << " kB";
+}
+
+TEST(StepIntervals, ExhaustedBudgetIsNotProvenNotFatal) {
+  const Chain ch = find_chain(spec());
+  const auto iv = step_intervals(spec(), ch, spec().paper_eps, 1);  // the root box only
+  ASSERT_EQ(iv.size(), 5u);
+  int not_proven = 0;
+  for (const auto& si : iv) {
+    EXPECT_LE(si.boxes, kStepAttempts);
+    if (!si.certified) {
+      ++not_proven;
+      EXPECT_NE(si.status.find("not proven"), std::string::npos) << si.status;
+    }
+  }
+  EXPECT_GE(not_proven, 1);  // steps 4-6 need thousands of boxes
+}
+
+TEST(Header, NamespaceFromSpecAndRate) {
+  EXPECT_EQ(header_namespace(spec(), 1000.0), "hydraulic_1khz");
+  EXPECT_EQ(header_namespace(spec(), 2000.0), "hydraulic_2khz");
+  EXPECT_EQ(header_namespace(spec(), 500.0), "hydraulic_500hz");
+  EXPECT_EQ(header_namespace(spec(), 666.5), "hydraulic_666p5hz");
+  const std::string h = make_header(spec(), kPaperGains, 10000.0, 0, "test");
+  EXPECT_NE(h.find("namespace imptrack::params::hydraulic_10khz {"), std::string::npos);
+}
+
+TEST(Generality, OtherReferenceModels) {
+  // step (r = 1) and offset sinusoid (r = 3) on the hydraulic plant: the chain exists and the
+  // interval closed-loop polynomial encloses the numerical closed loop's characteristic polynomial
+  std::ifstream in(IMPTRACK_SPEC);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string base = ss.str();
+  struct Case {
+    std::string d, x0;
+    std::size_t r;
+  };
+  for (const Case& c : {Case{"[0.0]", "[0.01]", 1}, Case{"[0.0, 0.04, 0.0]", "[0.01, 0.004, 0.0]", 3}}) {
+    std::string text = replaced(base, "d = [0.0, 0.04]", "d = " + c.d);
+    text = replaced(text, "x0 = [0.0, 0.004]", "x0 = " + c.x0);
+    text = replaced(text, "x0 = [0.0, 200.0]", "x0 = " + std::string(c.r == 1 ? "[1000.0]" : "[0.0, 200.0, 0.0]"));
+    text = replaced(text, "eps = [0.5, 0.25, 0.012, 6e-9, 0.0007]", "");
+    const Spec s = parse_spec_toml(text, "inline");
+    ASSERT_EQ(s.r(), c.r);
+    const Chain ch = find_chain(s);
+    ASSERT_EQ(ch.gain.size(), 3 + c.r);
+    std::vector<double> eps(3 + c.r, 1e-3);
+    const auto f = gains_from_eps(ch, eps);
+    const auto back = eps_from_gains(ch, f);
+    for (std::size_t i = 0; i < eps.size(); ++i) EXPECT_NEAR(back[i], eps[i], 1e-15);
+    const Poly p = closed_loop_poly(s, f);
+    const std::vector<double> t{0.3, 0.6, 0.9};
+    const Eigen::MatrixXd m = ct_closed_loop(s, f, t);
+    const Eigen::VectorXd bal = model::balance(m);  // entries span 1e-5..1e10: balance first
+    const Eigen::MatrixXd mb = bal.cwiseInverse().asDiagonal() * m * bal.asDiagonal();
+    const Eigen::VectorXcd ev = Eigen::EigenSolver<Eigen::MatrixXd>(mb, false).eigenvalues();
+    std::vector<double> cf;
+    for (const auto& x : p) cf.push_back(median(x.eval(t)));
+    for (Eigen::Index k = 0; k < ev.size(); ++k) {
+      std::complex<double> v = 0, mag = 0;
+      for (double x : cf) {
+        v = v * ev(k) + x;
+        mag = mag * std::abs(ev(k)) + std::abs(x);
+      }
+      EXPECT_LT(std::abs(v), 1e-8 * std::abs(mag)) << "r = " << c.r << " root " << k;
+    }
+  }
+}
+
+TEST(Report, JsonHasTheIssueFields) {
+  const std::string out = testing::TempDir() + "design_report.json";
+  std::remove(out.c_str());
+  const std::string cmd = std::string(IMPTRACK_DESIGN_TOOL) + " analyze --spec " + IMPTRACK_SPEC +
+                          " --gains=-1428.57,-714.286,-357.143,-17.1429,-8.57143e-6 --rate 1000 --delay 1 --json " +
+                          out + " > /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(out);
+  const auto j = nlohmann::json::parse(in);
+  for (const char* g : {"f11", "f12", "f21", "f22", "f23"}) EXPECT_TRUE(j["gains"][g].is_number()) << g;
+  EXPECT_EQ(j["eps"].size(), 5u);
+  EXPECT_TRUE(j["continuous"]["certified"].is_boolean());
+  EXPECT_TRUE(j["continuous"]["boxes"].is_number_integer());
+  EXPECT_TRUE(j["continuous"]["max_real_part_grid"].is_number());
+  EXPECT_EQ(j["sampled"]["rate_hz"].get<double>(), 1000.0);
+  EXPECT_EQ(j["sampled"]["delay_samples"].get<int>(), 1);
+  EXPECT_TRUE(j["sampled"]["max_spectral_radius"].is_number());
+  for (const char* q : {"beta", "ktp", "kf"}) EXPECT_TRUE(j["sampled"]["worst_q"][q].is_number()) << q;
+  EXPECT_TRUE(j["min_stable_rate_hz"]["delay0"].is_number());
+  EXPECT_TRUE(j["min_stable_rate_hz"]["delay1"].is_number());
+  EXPECT_TRUE(j["continuous"]["certified"].get<bool>());
+  std::remove(out.c_str());
 }

@@ -7,8 +7,6 @@
 
 namespace imptrack::model {
 
-namespace {
-
 // Diagonal balancing by powers of two (Parlett and Reinsch, as in LAPACK's dgebal without
 // permutation): returns d with D^-1 M D of balanced row and column norms. The hydraulic model's
 // entries span 1e-3 to 1e10, and an unbalanced scaling-and-squaring exponential loses up to
@@ -50,8 +48,6 @@ Eigen::VectorXd balance(const Eigen::MatrixXd& m) {
   }
   return d;
 }
-
-}  // namespace
 
 Eigen::MatrixXd expm(const Eigen::MatrixXd& m) {
   const Eigen::VectorXd d = balance(m);

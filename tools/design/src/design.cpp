@@ -4,13 +4,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <deque>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
 
 #include <nlopt.hpp>
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "imptrack/model/linear.hpp"
 
@@ -37,47 +35,27 @@ Poly charpoly_m(const std::vector<std::vector<MPoly>>& m, std::size_t l) {
   return charpoly(m, MPoly(l), MPoly::constant(l, 1.0));
 }
 
-std::vector<double> eval_poly(const Poly& p, const std::vector<double>& t) {
-  std::vector<double> v;
-  for (const auto& c : p) v.push_back(c.eval_mid(t));
-  return v;
-}
-
-// Diagonal similarity (Osborne, powers of two) that balances row and column norms.
-Eigen::VectorXd balance_scaling(const Eigen::MatrixXd& a) {
-  const Eigen::Index n = a.rows();
-  Eigen::VectorXd d = Eigen::VectorXd::Ones(n);
-  Eigen::MatrixXd m = a;
-  for (int it = 0; it < 50; ++it) {
-    bool changed = false;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      double c = 0, r = 0;
-      for (Eigen::Index j = 0; j < n; ++j) {
-        if (j == i) continue;
-        c += std::abs(m(j, i));
-        r += std::abs(m(i, j));
-      }
-      if (c == 0 || r == 0) continue;
-      double f = 1.0;
-      const double sum = c + r;
-      double g = r / 2.0;
-      while (c < g) { f *= 2; c *= 4; }
-      g = r * 2.0;
-      while (c > g) { f /= 2; c /= 4; }
-      if ((c + r) / f < 0.95 * sum) {
-        changed = true;
-        d(i) *= f;
-        m.col(i) *= f;
-        m.row(i) /= f;
-      }
-    }
-    if (!changed) break;
+// p(s) -> 2^e p(2^m s): the same Hurwitz property (roots scaled by 2^-m, a positive factor), with
+// m and e chosen at the point t so that the extreme coefficients are about 1. Powers of two make
+// the scaling exact; balanced coefficients keep the cancellation in the Hurwitz determinants (and
+// so the width of their interval coefficients) small when the roots span many decades.
+Poly balance_roots(const Poly& p, const std::vector<double>& t) {
+  const std::size_t n = p.size() - 1;
+  const double c0 = std::abs(p.front().eval_mid(t)), cn = std::abs(p.back().eval_mid(t));
+  if (n == 0 || !(c0 > 0) || !(cn > 0) || !std::isfinite(c0) || !std::isfinite(cn)) return p;
+  const int m = static_cast<int>(std::lround(std::log2(cn / c0) / static_cast<double>(n)));
+  const int e = -static_cast<int>(std::lround(std::log2(cn)));
+  if (std::abs(m) * static_cast<long>(n) + std::abs(e) > 900) return p;  // keep the scaled values normal
+  Poly out(p.size());
+  for (std::size_t i = 0; i <= n; ++i) {
+    out[i] = p[i].scaled(Interval(std::ldexp(1.0, e + m * static_cast<int>(n - i))));
   }
-  return d;  // m = D^-1 a D
+  return out;
 }
 
+// Eigenvalues after the model library's power-of-two balancing (an exact similarity).
 Eigen::VectorXcd eigenvalues_balanced(const Eigen::MatrixXd& a) {
-  const Eigen::VectorXd d = balance_scaling(a);
+  const Eigen::VectorXd d = model::balance(a);
   const Eigen::MatrixXd m = d.cwiseInverse().asDiagonal() * a * d.asDiagonal();
   Eigen::EigenSolver<Eigen::MatrixXd> es(m, false);
   return es.eigenvalues();
@@ -174,6 +152,16 @@ struct Flat {
 };
 }  // namespace
 
+const char* stop_text(Certificate::Stop s) {
+  switch (s) {
+    case Certificate::Stop::kProven: return "proven";
+    case Certificate::Stop::kCounterexample: return "counterexample";
+    case Certificate::Stop::kBudget: return "box budget exhausted";
+    case Certificate::Stop::kTooSmall: return "undecided: a box reached the minimum width (a condition touches 0)";
+  }
+  return "?";
+}
+
 Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<std::string>& names,
                            const std::vector<bool>& active, long max_boxes) {
   Certificate cert;
@@ -192,27 +180,42 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
   std::vector<double> scale(nc);
   for (std::size_t k = 0; k < nc; ++k) scale[k] = std::max(std::abs(conds[k].eval_mid(centre)), 1e-300);
   cert.min_rel_lower = std::numeric_limits<double>::infinity();
+  std::size_t nact = 0;
+  for (std::size_t i = 0; i < l; ++i) nact += active[i] ? 1 : 0;
+  // Depth first with an explicit stack: a split pushes both halves and the next box is the top,
+  // so at most one sibling per level is pending. A box is split only while its widest side is
+  // >= kMinWidth, so the depth is at most kMaxSplitsPerDim per active dimension and the pending
+  // boxes (the memory) are bounded by 1 + depth, whatever the budget. The budget counts boxes
+  // created (the root and both halves of every split), so the work is bounded too.
+  const double kMinWidth = std::ldexp(1.0, 1 - kMaxSplitsPerDim);  // 2^-39: sides end at >= 2^-40
+  cert.pending_bound = 1 + static_cast<long>(nact) * kMaxSplitsPerDim;
   struct Box {
     std::vector<double> lo, hi;
     std::vector<char> todo;
+    int depth = 0;
   };
-  std::deque<Box> queue;
+  std::vector<Box> stack;
+  stack.reserve(static_cast<std::size_t>(cert.pending_bound) + 1);
   std::vector<double> lo0(l, 0.0), hi0(l, 1.0);
   for (std::size_t i = 0; i < l; ++i) {
     if (!active[i]) hi0[i] = 0.0;
   }
-  queue.push_back({lo0, hi0, std::vector<char>(nc, 1)});
+  stack.push_back({lo0, hi0, std::vector<char>(nc, 1), 0});
+  cert.boxes = 1;
+  cert.max_pending = 1;
+  double proven = 0.0;  // volume fraction of the box where every condition is proven
   std::vector<std::vector<Interval>> pw(l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
   std::vector<std::vector<Interval>> pm(l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
-  while (!queue.empty()) {
-    if (cert.boxes >= max_boxes) {
-      cert.budget_exhausted = true;
-      return cert;
-    }
-    Box b = std::move(queue.front());
-    queue.pop_front();
-    ++cert.boxes;
-    std::vector<double> w(l), mid(l);
+  std::vector<double> w(l), mid(l);
+  auto finish = [&](Certificate::Stop why) {
+    cert.stop = why;
+    cert.budget_exhausted = why == Certificate::Stop::kBudget || why == Certificate::Stop::kTooSmall;
+    cert.proven_fraction = proven;
+    return cert;
+  };
+  while (!stack.empty()) {
+    Box b = std::move(stack.back());
+    stack.pop_back();
     for (std::size_t i = 0; i < l; ++i) {
       w[i] = b.hi[i] - b.lo[i];
       mid[i] = 0.5 * (b.lo[i] + b.hi[i]);
@@ -239,11 +242,14 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
       if (at_mid.upper() <= 0) {
         cert.counter_t = mid;
         cert.failed_condition = names[k];
-        return cert;
+        return finish(Certificate::Stop::kCounterexample);
       }
       all = false;
     }
-    if (all) continue;
+    if (all) {
+      proven += std::ldexp(1.0, -b.depth);
+      continue;
+    }
     std::size_t dim = l;
     double best = 0;
     for (std::size_t i = 0; i < l; ++i) {
@@ -252,18 +258,20 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
         dim = i;
       }
     }
-    if (dim == l || best < 1e-12) {
-      cert.budget_exhausted = true;  // cannot decide (touching zero)
-      return cert;
-    }
-    Box b1 = b, b2 = b;
-    b1.hi[dim] = mid[dim];
+    if (dim == l || best < kMinWidth) return finish(Certificate::Stop::kTooSmall);  // touching zero
+    if (cert.boxes + 2 > max_boxes) return finish(Certificate::Stop::kBudget);
+    Box b2 = b;
+    b.hi[dim] = mid[dim];
     b2.lo[dim] = mid[dim];
-    queue.push_back(std::move(b1));
-    queue.push_back(std::move(b2));
+    ++b.depth;
+    ++b2.depth;
+    stack.push_back(std::move(b2));
+    stack.push_back(std::move(b));  // lower half next
+    cert.boxes += 2;
+    cert.max_pending = std::max(cert.max_pending, static_cast<long>(stack.size()));
   }
   cert.certified = true;
-  return cert;
+  return finish(Certificate::Stop::kProven);
 }
 
 namespace {
@@ -291,16 +299,6 @@ Eigen::MatrixXd ct_closed_loop(const Spec& s, const std::vector<double>& f, cons
 double spectral_radius(const Eigen::MatrixXd& m) { return eigenvalues_balanced(m).cwiseAbs().maxCoeff(); }
 double max_real_part(const Eigen::MatrixXd& m) { return eigenvalues_balanced(m).real().maxCoeff(); }
 
-void zoh_balanced(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double t, Eigen::MatrixXd& ad,
-                  Eigen::MatrixXd& bd) {
-  const Eigen::VectorXd d = balance_scaling(a);
-  const Eigen::MatrixXd ab = d.cwiseInverse().asDiagonal() * a * d.asDiagonal();
-  const Eigen::MatrixXd bb = d.cwiseInverse().asDiagonal() * b;
-  const model::Discrete z = model::zoh(ab, bb, t);
-  ad = d.asDiagonal() * z.ad * d.cwiseInverse().asDiagonal();
-  bd = d.asDiagonal() * z.bd;
-}
-
 namespace {
 struct SdParts {
   Eigen::MatrixXd ad, bd, phi, gam;
@@ -308,7 +306,9 @@ struct SdParts {
 };
 SdParts sd_parts(const Spec& s, const std::vector<double>& f, const PlantAt& p, double ts) {
   SdParts o;
-  zoh_balanced(p.a, p.b, ts, o.ad, o.bd);
+  model::Discrete pd = model::zoh(p.a, p.b, ts);
+  o.ad = std::move(pd.ad);
+  o.bd = std::move(pd.bd);
   const auto r = static_cast<Eigen::Index>(s.r());
   Eigen::VectorXd d(r), f1(r);
   for (Eigen::Index i = 0; i < r; ++i) {
@@ -316,7 +316,9 @@ SdParts sd_parts(const Spec& s, const std::vector<double>& f, const PlantAt& p, 
     f1(i) = f[static_cast<std::size_t>(i)];
   }
   o.comp = model::compensator(d, f1);
-  zoh_balanced(o.comp.ac, o.comp.bc, ts, o.phi, o.gam);
+  model::Discrete cd = model::zoh(o.comp.ac, o.comp.bc, ts);
+  o.phi = std::move(cd.ad);
+  o.gam = std::move(cd.bd);
   return o;
 }
 }  // namespace
@@ -425,7 +427,7 @@ MinRate min_stable_rate(const Spec& s, const std::vector<double>& f, int delay) 
 
 CtResult analyze_continuous(const Spec& s, const std::vector<double>& f, long max_boxes) {
   CtResult res;
-  const Poly p = closed_loop_poly(s, f);
+  const Poly p = balance_roots(closed_loop_poly(s, f), s.nominal_t());
   std::vector<std::string> names;
   const std::size_t l = s.l();
   auto conds = lienard_chipart(p, MPoly(l), MPoly::constant(l, 1.0), &names);
@@ -433,16 +435,26 @@ CtResult analyze_continuous(const Spec& s, const std::vector<double>& f, long ma
   res.max_real_part_grid = -std::numeric_limits<double>::infinity();
   auto pts = vertices_t(s);
   for (const auto& t : grid_points(s, 9)) pts.push_back(t);
+  std::vector<double> worst_t;
   for (const auto& t : pts) {
     const double v = max_real_part(ct_closed_loop(s, f, t));
     if (v > res.max_real_part_grid) {
       res.max_real_part_grid = v;
       res.worst_grid_q = s.to_q(t);
+      worst_t = t;
     }
   }
+  std::vector<double> counter_t;
   if (!res.cert.counter_t.empty()) {
-    res.counter_q = s.to_q(res.cert.counter_t);
-    const auto ev = eigenvalues_balanced(ct_closed_loop(s, f, res.cert.counter_t));
+    counter_t = res.cert.counter_t;
+    res.counter_source = "prover";
+  } else if (!res.cert.certified && res.max_real_part_grid >= 0) {
+    counter_t = worst_t;
+    res.counter_source = "grid";
+  }
+  if (!counter_t.empty()) {
+    res.counter_q = s.to_q(counter_t);
+    const auto ev = eigenvalues_balanced(ct_closed_loop(s, f, counter_t));
     Eigen::Index k = 0;
     ev.real().maxCoeff(&k);
     res.counter_root = ev(k);
@@ -516,7 +528,8 @@ std::vector<double> eps_from_gains(const Chain& c, const std::vector<double>& f)
   return eps;
 }
 
-std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const std::vector<double>& eps) {
+std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const std::vector<double>& eps,
+                                         long max_boxes_per_attempt) {
   const auto cols = a_star_star(s);
   const std::size_t N = s.n() + s.r(), l = s.l();
   auto g = [&](std::size_t k) -> Poly {  // sign-adjusted column of degree k, full length
@@ -536,6 +549,7 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
     return v;
   }();
   const auto act = active_dims(s);
+  const double inf = std::numeric_limits<double>::infinity();
   std::vector<StepInterval> out;
   Poly prev = g(0);
   for (std::size_t k = 1; k <= N; ++k) {
@@ -550,62 +564,104 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
       }
       return true;
     };
+    auto edge = [&](double good, double bad) {  // bisection (geometric) between a robust and a non-robust eps
+      for (int it = 0; it < 40 && std::max(good, bad) / std::min(good, bad) > 1 + 1e-6; ++it) {
+        const double m = std::sqrt(good * bad);
+        if (robust_grid(m)) good = m; else bad = m;
+      }
+      return good;
+    };
     const auto tn = s.nominal_t();
     const double lead_prev = std::abs(pk_prev[1].eval_mid(tn));
     const double lead_g = std::abs(gk_t[0].eval_mid(tn));
     const double eref = lead_prev / lead_g;
     StepInterval si;
     si.step = static_cast<int>(k);
-    double last_ok = 0, first_bad = 0;
-    bool seen_ok = false;
+    // log scan over 16 decades, 4 points per decade; every robust run is a component
+    std::vector<double> es;
+    std::vector<char> ok;
     for (int j = -40; j <= 24; ++j) {
-      const double e = eref * std::pow(10.0, j / 4.0);
-      if (robust_grid(e)) {
-        seen_ok = true;
-        last_ok = e;
-      } else if (seen_ok) {
-        first_bad = e;
-        break;
+      es.push_back(eref * std::pow(10.0, j / 4.0));
+      ok.push_back(robust_grid(es.back()) ? 1 : 0);
+    }
+    for (std::size_t i = 0; i < es.size(); ++i) {
+      if (!ok[i] || (i > 0 && ok[i - 1])) continue;
+      std::size_t j = i;
+      while (j + 1 < es.size() && ok[j + 1]) ++j;
+      const double lo = i == 0 ? 0.0 : edge(es[i], es[i - 1]);
+      const double hi = j + 1 == es.size() ? inf : edge(es[j], es[j + 1]);
+      si.components.emplace_back(lo, hi);
+    }
+    const double given = eps[k - 1];
+    std::size_t comp = 0;
+    if (robust_grid(given)) {
+      for (std::size_t i = 0; i < si.components.size(); ++i) {
+        if (given >= si.components[i].first && given <= si.components[i].second) {
+          comp = i;
+          si.given_inside = true;
+        }
       }
     }
-    if (!seen_ok) {
-      si.sup_grid = 0;
-    } else if (first_bad == 0) {
-      si.sup_grid = std::numeric_limits<double>::infinity();
+    if (si.components.empty()) {
+      si.status = "not proven: no robust eps on the scan";
     } else {
-      double lo = last_ok, hi = first_bad;
-      for (int it = 0; it < 40 && hi / lo > 1 + 1e-6; ++it) {
-        const double m = std::sqrt(lo * hi);
-        if (robust_grid(m)) lo = m; else hi = m;
-      }
-      si.sup_grid = lo;
-    }
-    // certify [a, b] with eps as an extra variable
-    if (seen_ok) {
-      const double given = eps[k - 1];
-      double b = std::isfinite(si.sup_grid) ? si.sup_grid * 0.95 : 10.0 * given;
-      for (int attempt = 0; attempt < 4 && !si.certified; ++attempt) {
-        const double a = given < b ? std::min(b / 10.0, given / 2.0) : b / 10.0;
+      const double lo_c = si.components[comp].first, hi_c = si.components[comp].second;
+      si.inf_grid = lo_c;
+      si.sup_grid = hi_c;
+      // certify [a, b] inside the component, eps as an extra box variable; on failure shrink
+      // (first component: halve b, as (0, sup) is the theory's interval; otherwise towards the
+      // given eps or the component's middle)
+      const double centre = si.given_inside ? given : (std::isfinite(hi_c) ? std::sqrt(lo_c * hi_c) : 10.0 * lo_c);
+      double b = std::isfinite(hi_c) ? 0.95 * hi_c : 10.0 * (si.given_inside ? given : 10.0 * lo_c);
+      if (si.given_inside) b = std::max(b, given);
+      auto lower_for = [&](double bb) {
+        if (lo_c > 0) return si.given_inside ? std::min(1.05 * lo_c, given) : 1.05 * lo_c;
+        return si.given_inside && given < bb ? std::min(bb / 10.0, given / 2.0) : bb / 10.0;
+      };
+      double a = lower_for(b);
+      Certificate::Stop last = Certificate::Stop::kBudget;
+      for (int attempt = 0; attempt < kStepAttempts && !si.certified && a < b; ++attempt) {
+        ++si.attempts;
         const MPoly ev = MPoly::affine_var(l + 1, l, a, b - a);
         Poly pe(k + 1);
         for (std::size_t i = 0; i <= k; ++i) {
           pe[i] = pk_prev[i].lifted(l + 1) + gk_t[i].lifted(l + 1) * ev;
         }
+        std::vector<double> tc = s.nominal_t();
+        tc.push_back(0.5);
+        pe = balance_roots(pe, tc);
         std::vector<std::string> names;
         auto conds = lienard_chipart(pe, MPoly(l + 1), MPoly::constant(l + 1, 1.0), &names);
         conds.push_back(pe[0]);
         names.push_back("a0");
         auto act2 = act;
         act2.push_back(true);
-        const Certificate ce = prove_positive(conds, names, act2, 5000);
+        const Certificate ce = prove_positive(conds, names, act2, max_boxes_per_attempt);
         si.boxes += ce.boxes;
+        si.max_pending = std::max(si.max_pending, ce.max_pending);
+        last = ce.stop;
         if (ce.certified) {
           si.certified = true;
           si.cert_lo = a;
           si.cert_hi = b;
-        } else {
+        } else if (lo_c == 0) {
           b *= 0.5;
+          a = lower_for(b);
+        } else {
+          a = std::sqrt(a * centre);
+          b = std::sqrt(b * centre);
         }
+      }
+      if (si.certified) {
+        si.status = "certified";
+      } else if (si.attempts == 0) {
+        si.status = "not proven: component too narrow";
+      } else {
+        const std::string why = last == Certificate::Stop::kCounterexample
+                                    ? "a non-robust (q, eps) in the interval (between grid points)"
+                                    : stop_text(last);
+        si.status = "not proven: " + why + " (" + std::to_string(si.attempts) + " attempts, " +
+                    std::to_string(si.boxes) + " boxes)";
       }
     }
     out.push_back(si);
@@ -672,9 +728,10 @@ SimResult simulate(const Spec& s, const std::vector<double>& f, const std::vecto
   ae.bottomRightCorner(r, r) = ar;
   Eigen::MatrixXd be = Eigen::MatrixXd::Zero(n + r, 1);
   be.topRows(n) = p.b;
-  Eigen::MatrixXd ade, bde;
-  zoh_balanced(ae, be, ts, ade, bde);
-  const Eigen::MatrixXd phir = (ar * ts).exp();
+  const model::Discrete zd = model::zoh(ae, be, ts);
+  const Eigen::MatrixXd& ade = zd.ad;
+  const Eigen::MatrixXd& bde = zd.bd;
+  const Eigen::MatrixXd phir = model::expm(ar * ts);
   const SdParts o = sd_parts(s, f, p, ts);
   // state X = [x(n), xw(r), xr(r), xc(r), up(delay)]
   const Eigen::Index dim = n + 3 * r + delay;

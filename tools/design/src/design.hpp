@@ -5,6 +5,7 @@
 
 #include <complex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -21,27 +22,41 @@ Poly closed_loop_poly(const Spec& s, const std::vector<double>& f);
 // A** columns: [0] = a~ (no feedback), [1 + j] = d p / d f_j  (so A** = [a~, -Omega~]).
 std::vector<Poly> a_star_star(const Spec& s);
 
-// Positivity proof of polynomials over the unit box by interval enclosure and bisection.
+// Positivity proof of polynomials over the unit box by natural interval enclosure and bisection,
+// depth first. Memory is bounded by design: at most pending_bound boxes are held at any time
+// (one pending sibling per bisection level), independent of max_boxes; max_boxes bounds the
+// boxes created (the root and both halves of every split), i.e. the work.
+inline constexpr int kMaxSplitsPerDim = 40;  // a side is never split below 1e-12 > 2^-40
 struct Certificate {
+  enum class Stop { kProven, kCounterexample, kBudget, kTooSmall };
   bool certified = false;
-  bool budget_exhausted = false;
-  long boxes = 0;
+  bool budget_exhausted = false;  // undecided: budget reached (kBudget) or a box too small (kTooSmall)
+  Stop stop = Stop::kProven;
+  long boxes = 0;                 // boxes created (counted against max_boxes)
+  long max_pending = 0;           // peak number of boxes held
+  long pending_bound = 0;         // 1 + kMaxSplitsPerDim * active dimensions: max_pending <= this
+  double proven_fraction = 0;     // volume fraction of the box on which every condition is proven
   double min_rel_lower = 0;       // min over conditions of (proven lower bound / value at centre)
   std::string weakest;            // condition attaining it
   std::vector<double> counter_t;  // if a condition is <= 0 at a point
   std::string failed_condition;
 };
+const char* stop_text(Certificate::Stop s);
 Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<std::string>& names,
                            const std::vector<bool>& active_dims, long max_boxes);
 // Certificate of the closed loop for gains f over the whole box; adds the unstable root.
+// If not certified: the prover's counterexample (a point where a condition is <= 0), or, when
+// the prover stopped undecided, the worst grid point if that is unstable (counter_source "grid").
 struct CtResult {
   Certificate cert;
   std::vector<double> counter_q;
   std::complex<double> counter_root;
+  std::string counter_source;     // "prover", "grid" or empty (no counterexample)
   double max_real_part_grid = 0;  // over vertices and a grid
   std::vector<double> worst_grid_q;
 };
-CtResult analyze_continuous(const Spec& s, const std::vector<double>& f, long max_boxes = 200000);
+inline constexpr long kCtBoxBudget = 200000;  // boxes created
+CtResult analyze_continuous(const Spec& s, const std::vector<double>& f, long max_boxes = kCtBoxBudget);
 
 // Numerical closed loop
 Eigen::MatrixXd ct_closed_loop(const Spec& s, const std::vector<double>& f, const std::vector<double>& t);
@@ -49,9 +64,6 @@ Eigen::MatrixXd sd_closed_loop(const Spec& s, const std::vector<double>& f, cons
                                double ts, int delay);
 double spectral_radius(const Eigen::MatrixXd& m);
 double max_real_part(const Eigen::MatrixXd& m);
-// ZOH with diagonal balancing (exp(D^-1 A D) = D^-1 exp(A) D).
-void zoh_balanced(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double t, Eigen::MatrixXd& ad,
-                  Eigen::MatrixXd& bd);
 
 struct SdResult {
   double rho = 0;
@@ -79,13 +91,26 @@ std::vector<double> gains_from_eps(const Chain& c, const std::vector<double>& ep
 std::vector<double> eps_from_gains(const Chain& c, const std::vector<double>& f);
 struct StepInterval {
   int step = 0;                 // eps index 1..N
-  double sup_grid = 0;          // grid estimate of the supremum (inf if none found)
+  // Robust components of eps_k on the log scan (edges refined by bisection; vertices + 4^l grid):
+  // the robust set need not be an interval (root locus crossings). A lower end of 0 means the
+  // component reaches down to the smallest eps scanned, as the theory predicts for the first.
+  std::vector<std::pair<double, double>> components;
+  double inf_grid = 0;          // the reported component: the one holding the given eps, else the first
+  double sup_grid = 0;          // its upper end (inf if unbounded on the scan; 0 if none found)
+  bool given_inside = false;    // the given eps_k is robust on the grid and in this component
   double cert_lo = 0, cert_hi = 0;
   bool certified = false;
-  long boxes = 0;
+  long boxes = 0;               // boxes created over all attempts (<= attempts * budget)
+  int attempts = 0;
+  long max_pending = 0;         // peak boxes held by the prover (memory), over the attempts
+  std::string status;           // "certified", or why not ("not proven: box budget exhausted", ...)
 };
-// eps_k's interval with eps_1..eps_{k-1} fixed at eps[0..k-2].
-std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const std::vector<double>& eps);
+inline constexpr long kStepBoxBudget = 5000;  // boxes created per certification attempt
+inline constexpr int kStepAttempts = 4;       // attempts per step, each on a smaller interval
+// eps_k's interval with eps_1..eps_{k-1} fixed at eps[0..k-2]. The certificate takes eps_k as an
+// extra box variable; when every attempt fails the step is reported "not proven" (never fatal).
+std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const std::vector<double>& eps,
+                                         long max_boxes_per_attempt = kStepBoxBudget);
 
 // Theorem 2: zeros of c adj(sI - A) b must not be unstable roots of the reference polynomial.
 struct Solvability {
@@ -108,13 +133,20 @@ struct SynthResult {
   double objective = 0;
   int evaluations = 0;
   double seconds = 0;
+  // timing breakdown: the pole-placement sweep (its evaluations and time, included in the totals)
+  // and, over all objective evaluations, the stability checks (CT eigenvalues at the vertices,
+  // spectral radii on the 3^l grid at the rate and at rate / margin) and the vertex simulations
+  int start_evaluations = 0;
+  double start_seconds = 0, t_stability = 0, t_simulation = 0;
   std::string log;
 };
 SynthResult synthesize(const Spec& s, double rate_hz, int delay);
 
 std::vector<std::vector<double>> vertices_t(const Spec& s);
 
-// Firmware header for gains f at the rate and delay.
+// Namespace (and file stem) of the header: the spec name and the rate, e.g. hydraulic_1khz.
+std::string header_namespace(const Spec& s, double rate_hz);
+// Firmware header for gains f at the rate and delay, namespace imptrack::params::<header_namespace>.
 std::string make_header(const Spec& s, const std::vector<double>& f, double rate_hz, int delay,
                         const std::string& provenance);
 

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -23,6 +25,18 @@ constexpr int kBadInput = 2;
 
 struct BadInput : std::runtime_error {
   using std::runtime_error::runtime_error;
+};
+
+struct Stopwatch {
+  using Clock = std::chrono::steady_clock;
+  Clock::time_point start = Clock::now(), last = start;
+  double lap() {  // s since the previous lap (or the start)
+    const auto now = Clock::now();
+    const double d = std::chrono::duration<double>(now - last).count();
+    last = now;
+    return d;
+  }
+  [[nodiscard]] double total() const { return std::chrono::duration<double>(Clock::now() - start).count(); }
 };
 
 std::string g6(double v) {
@@ -57,15 +71,44 @@ std::vector<double> parse_gains(const std::string& text, std::size_t want) {
   return v;
 }
 
-// All outputs are written only after every computation succeeded, via a temporary and rename.
-void write_file(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream o(tmp);
-    if (!o) throw std::runtime_error("cannot write '" + path + "'");
-    o << text;
+// An output option's directory must exist: checked before any computation (bad input, exit 2).
+void check_output_path(const std::string& option, const std::string& path) {
+  if (path.empty()) return;
+  const std::filesystem::path p(path);
+  const std::filesystem::path dir = p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) {
+    throw BadInput(option + ": directory '" + dir.string() + "' does not exist");
   }
-  std::filesystem::rename(tmp, path);
+  if (std::filesystem::is_directory(p, ec)) throw BadInput(option + ": '" + path + "' is a directory");
+}
+
+// All outputs are written only after every computation succeeded: each goes to a temporary
+// next to it, and only when all temporaries are complete are they renamed into place (a failed
+// write removes the temporaries and leaves no output).
+void write_outputs(const std::vector<std::pair<std::string, std::string>>& files) {
+  std::vector<std::string> staged;
+  auto discard = [&] {
+    std::error_code ec;
+    for (const auto& t : staged) std::filesystem::remove(t, ec);
+  };
+  for (const auto& [path, text] : files) {
+    if (path.empty()) continue;
+    const std::string tmp = path + ".tmp";
+    std::ofstream o(tmp, std::ios::binary);
+    if (o) staged.push_back(tmp);
+    if (o) o << text;
+    if (o) o.close();
+    if (!o) {
+      discard();
+      throw std::runtime_error("cannot write '" + path + "'");
+    }
+  }
+  std::size_t k = 0;
+  for (const auto& [path, text] : files) {
+    if (path.empty()) continue;
+    std::filesystem::rename(staged[k++], path);
+  }
 }
 
 Json q_json(const Spec& s, const std::vector<double>& q) {
@@ -113,6 +156,9 @@ Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay
   rep["continuous"] = {{"certified", ct.cert.certified},
                        {"boxes", ct.cert.boxes},
                        {"budget_exhausted", ct.cert.budget_exhausted},
+                       {"stop", stop_text(ct.cert.stop)},
+                       {"proven_fraction", ct.cert.proven_fraction},
+                       {"max_pending_boxes", ct.cert.max_pending},
                        {"max_real_part_grid", ct.max_real_part_grid},
                        {"worst_grid_q", q_json(s, ct.worst_grid_q)}};
   std::cout << "continuous time: certified " << (ct.cert.certified ? "YES" : "NO") << " (Lienard-Chipart, interval "
@@ -124,16 +170,21 @@ Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay
               << ct.cert.weakest << ")";
   }
   std::cout << "\n";
+  if (!ct.cert.certified && ct.counter_source != "prover") {
+    std::cout << "  undecided: " << stop_text(ct.cert.stop) << "; proven on " << g6(100.0 * ct.cert.proven_fraction)
+              << " % of the box\n";
+  }
   if (!ct.counter_q.empty()) {
+    const std::string cond = ct.counter_source == "prover" ? ct.cert.failed_condition : "max real part on the grid";
     rep["continuous"]["counterexample"] = {{"q", q_json(s, ct.counter_q)},
-                                           {"condition", ct.cert.failed_condition},
+                                           {"source", ct.counter_source},
+                                           {"condition", cond},
                                            {"root_re", ct.counter_root.real()},
                                            {"root_im", ct.counter_root.imag()}};
-    std::cout << "  counterexample q = " << q_str(s, ct.counter_q) << ": " << ct.cert.failed_condition
-              << " <= 0, closed-loop root " << g6(ct.counter_root.real()) << (ct.counter_root.imag() >= 0 ? "+" : "")
+    std::cout << "  counterexample q = " << q_str(s, ct.counter_q) << ": "
+              << (ct.counter_source == "prover" ? ct.cert.failed_condition + " <= 0" : "unstable grid point")
+              << ", closed-loop root " << g6(ct.counter_root.real()) << (ct.counter_root.imag() >= 0 ? "+" : "")
               << g6(ct.counter_root.imag()) << "j\n";
-  } else if (ct.cert.budget_exhausted) {
-    std::cout << "  undecided: box budget exhausted\n";
   }
   std::cout << "  max real part over vertices + 9^l grid: " << g6(ct.max_real_part_grid) << " at "
             << q_str(s, ct.worst_grid_q) << "  [" << g6(t_ct) << " s]\n";
@@ -165,31 +216,55 @@ Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay
     const double t_mr = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::cout << "  [" << g6(t_mr) << " s]\n";
     rep["min_stable_rate_hz"] = mr;
+  } else {
+    rep["min_stable_rate_hz"] = {{"delay0", nullptr}, {"delay1", nullptr}, {"skipped", true}};
   }
   return rep;
 }
 
-void print_intervals(const Spec& s, const std::vector<StepInterval>& iv) {
-  (void)s;
+std::string range_str(double lo, double hi) {
+  return "(" + (lo == 0 ? std::string("0") : g6(lo)) + ", " + (std::isinf(hi) ? std::string("inf") : g6(hi)) + ")";
+}
+
+void print_intervals(const std::vector<StepInterval>& iv) {
   for (const auto& si : iv) {
     std::cout << "  step " << si.step + 1 << " (eps" << si.step << "): ";
-    if (std::isinf(si.sup_grid)) std::cout << "robust for all eps > 0 scanned (no upper bound found)";
-    else if (si.sup_grid == 0) std::cout << "no robust eps found";
-    else std::cout << "robust on (0, " << g6(si.sup_grid) << ") [grid supremum]";
+    if (si.components.empty()) {
+      std::cout << "no robust eps found";
+    } else if (si.inf_grid == 0 && std::isinf(si.sup_grid)) {
+      std::cout << "robust for all eps > 0 scanned (no upper bound found)";
+    } else {
+      std::cout << "robust on " << range_str(si.inf_grid, si.sup_grid) << " [grid]";
+    }
+    if (si.components.size() > 1) {
+      std::cout << "; robust set on the scan not an interval:";
+      for (std::size_t i = 0; i < si.components.size(); ++i) {
+        std::cout << (i ? " u " : " ") << range_str(si.components[i].first, si.components[i].second);
+      }
+    }
     if (si.certified) std::cout << "; certified [" << g6(si.cert_lo) << ", " << g6(si.cert_hi) << "] (" << si.boxes << " boxes)";
-    else std::cout << "; no sub-interval certified";
+    else std::cout << "; " << si.status;
     std::cout << "\n";
   }
 }
 
 Json intervals_json(const std::vector<StepInterval>& iv) {
+  auto num = [](double v) { return std::isinf(v) ? Json("inf") : Json(v); };
   Json a = Json::array();
   for (const auto& si : iv) {
+    Json comps = Json::array();
+    for (const auto& [lo, hi] : si.components) comps.push_back({num(lo), num(hi)});
     a.push_back({{"eps", si.step},
-                 {"sup_grid", std::isinf(si.sup_grid) ? Json("inf") : Json(si.sup_grid)},
+                 {"inf_grid", num(si.inf_grid)},
+                 {"sup_grid", num(si.sup_grid)},
+                 {"components", comps},
+                 {"given_inside", si.given_inside},
                  {"certified", si.certified},
                  {"certified_lo", si.cert_lo},
-                 {"certified_hi", si.cert_hi}});
+                 {"certified_hi", si.cert_hi},
+                 {"status", si.status},
+                 {"boxes", si.boxes},
+                 {"max_pending_boxes", si.max_pending}});
   }
   return a;
 }
@@ -209,7 +284,7 @@ int main(int argc, char** argv) {
   }
   for (auto* sc : {an, sy}) {
     sc->add_option("--rate", o.rate, "sample rate in Hz (default: the spec's target.rate_hz)");
-    sc->add_option("--delay", o.delay, "command delay in samples, 0 or 1 (default: the spec's)");
+    sc->add_option("--delay", o.delay, "command delay in samples, 0 or 1 (default: the spec's target.delay_samples)");
     sc->add_option("--json", o.json, "write a JSON report");
     sc->add_option("--header", o.header, "write the firmware parameter header");
     sc->add_flag("--no-min-rate", o.no_min_rate, "skip the minimum-stable-rate search");
@@ -222,10 +297,17 @@ int main(int argc, char** argv) {
   }
   Spec s;
   try {
+    CLI::App* cmd = an->parsed() ? an : (sy->parsed() ? sy : nullptr);
+    if (cmd) {
+      check_output_path("--json", o.json);
+      check_output_path("--header", o.header);
+      if (!o.json.empty() && o.json == o.header) throw BadInput("--json and --header name the same file");
+    }
     s = load_spec(o.spec);
-    if (o.rate == 0) o.rate = s.rate_hz;
-    if (o.delay < 0) o.delay = s.delay;
-    if (!(o.rate > 0) || !std::isfinite(o.rate)) throw BadInput("--rate: must be a positive number of Hz");
+    const bool rate_given = cmd && cmd->count("--rate") > 0, delay_given = cmd && cmd->count("--delay") > 0;
+    if (!rate_given) o.rate = s.rate_hz;
+    if (!delay_given) o.delay = s.delay;
+    if (!(o.rate > 0) || !std::isfinite(o.rate)) throw BadInput("--rate: must be a positive, finite number of Hz");
     if (o.delay != 0 && o.delay != 1) throw BadInput("--delay: must be 0 or 1");
     const Solvability sv = check_theorem2(s);
     if (!sv.ok) throw SpecError("reference.d", sv.message);
@@ -254,7 +336,7 @@ int main(int argc, char** argv) {
       if (eps.empty()) throw SpecError("paper.eps", "missing: the paper subcommand needs the paper's eps values");
       std::cout << "eps intervals over the whole box (eps_1..eps_{k-1} fixed at the paper's values):\n";
       const auto iv = step_intervals(s, ch, eps);
-      print_intervals(s, iv);
+      print_intervals(iv);
       const auto f = gains_from_eps(ch, eps);
       std::cout << "gains from the paper's eps:";
       for (std::size_t i = 0; i < N; ++i) std::cout << " " << names[i] << " " << g6(f[i]);
@@ -269,25 +351,37 @@ int main(int argc, char** argv) {
         std::cerr << "imptrack-design: error: " << e.what() << "\n";
         return kBadInput;
       }
+      Stopwatch sw;
       Json rep = analyze(s, f, o.rate, o.delay, !o.no_min_rate);
       std::string hdr;
       if (!o.header.empty()) hdr = make_header(s, f, o.rate, o.delay, "imptrack-design analyze --gains (" + prov_spec + ")");
-      if (!o.json.empty()) write_file(o.json, rep.dump(2) + "\n");
-      if (!o.header.empty()) write_file(o.header, hdr);
+      std::cout << "time: total " << g6(sw.total()) << " s\n";
+      write_outputs({{o.json, o.json.empty() ? "" : rep.dump(2) + "\n"}, {o.header, hdr}});
       return 0;
     }
     if (sy->parsed()) {
       const SynthResult sr = synthesize(s, o.rate, o.delay);
       std::cout << sr.log;
-      std::cout << "synthesis: " << g6(sr.seconds) << " s, " << sr.evaluations << " objective evaluations\n";
+      std::cout << "synthesis: " << g6(sr.seconds) << " s, " << sr.evaluations << " objective evaluations ("
+                << sr.start_evaluations << " in the pole-placement sweep, " << g6(sr.start_seconds)
+                << " s); objective time: stability checks " << g6(sr.t_stability) << " s, vertex simulations "
+                << g6(sr.t_simulation) << " s\n";
+      Stopwatch sw;
       Json rep = analyze(s, sr.f, o.rate, o.delay, !o.no_min_rate);
+      const double t_analysis = sw.lap();
       const Chain ch = find_chain(s);
       std::cout << "eps intervals at the synthesized design (eps_1..eps_{k-1} fixed at its values):\n";
       const auto iv = step_intervals(s, ch, sr.eps);
-      print_intervals(s, iv);
-      bool inside = true;
-      for (std::size_t k = 0; k < iv.size(); ++k) inside = inside && sr.eps[k] < iv[k].sup_grid;
-      std::cout << "synthesized eps inside the step intervals: " << (inside ? "yes" : "NO") << "\n";
+      print_intervals(iv);
+      const double t_steps = sw.lap();
+      bool inside = true, inside_cert = true;
+      for (const auto& si : iv) {
+        const double e = sr.eps[static_cast<std::size_t>(si.step - 1)];
+        inside = inside && si.given_inside;
+        inside_cert = inside_cert && si.certified && e >= si.cert_lo && e <= si.cert_hi;
+      }
+      std::cout << "synthesized eps inside the step intervals (grid): " << (inside ? "yes" : "NO")
+                << "; inside the certified sub-intervals: " << (inside_cert ? "yes" : "no") << "\n";
       double worst_e = 0, worst_u = 0, worst_ise = 0;
       for (const auto& t : vertices_t(s)) {
         const SimResult r = simulate(s, sr.f, t, 1.0 / o.rate, o.delay, s.sim_duration);
@@ -309,6 +403,7 @@ int main(int argc, char** argv) {
       std::cout << "requirements (certified, rho <= exp(-" << g6(s.min_decay_rate) << " T) = " << g6(rho_req)
                 << ", peak |u| <= " << g6(s.u_limit) << ", tail |e| <= " << g6(s.tail_error_limit) << "): "
                 << (ok ? "met" : "NOT MET") << "\n";
+      const double t_verify = sw.lap();
       rep["synthesis"] = {{"optimiser", "NLopt LN_NELDERMEAD on log(eps), start from a pole-placement sweep"},
                           {"objective", sr.objective},
                           {"evaluations", sr.evaluations},
@@ -328,8 +423,15 @@ int main(int argc, char** argv) {
                           std::string("imptrack-design synthesize --rate ") + rate + " --delay " + std::to_string(o.delay) +
                               " (" + prov_spec + ")");
       }
-      if (!o.json.empty()) write_file(o.json, rep.dump(2) + "\n");
-      if (!o.header.empty()) write_file(o.header, hdr);
+      const double t_header = sw.lap();
+      std::cout << "time: search " << g6(sr.seconds) << " s, analysis " << g6(t_analysis) << " s, step intervals "
+                << g6(t_steps) << " s, verification " << g6(t_verify) << " s, header " << g6(t_header) << " s, total "
+                << g6(sr.seconds + sw.total()) << " s\n";
+      rep["timing_s"] = {{"search", sr.seconds},          {"search_start", sr.start_seconds},
+                         {"objective_stability", sr.t_stability}, {"objective_simulation", sr.t_simulation},
+                         {"analysis", t_analysis},        {"step_intervals", t_steps},
+                         {"verification", t_verify},      {"header", t_header}};
+      write_outputs({{o.json, o.json.empty() ? "" : rep.dump(2) + "\n"}, {o.header, hdr}});
       return ok ? 0 : 1;
     }
   } catch (const SpecError& e) {

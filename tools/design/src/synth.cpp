@@ -1,5 +1,6 @@
 // Synthesis (search inside the finite-step parameterisation) and the firmware header.
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -22,9 +23,26 @@ struct Objective {
   double rho_req;
   std::vector<std::vector<double>> verts, grid3;
   int evals = 0;
+  double t_stability = 0, t_simulation = 0;  // s spent in the two parts (timing breakdown)
 
   double operator()(const std::vector<double>& f) {
     ++evals;
+    using Clock = std::chrono::steady_clock;
+    const auto t0 = Clock::now();
+    struct Acc {  // adds the elapsed time to one of the two parts when the evaluation returns
+      double& stab;
+      double& sim;
+      Clock::time_point t0, t1{};
+      ~Acc() {
+        const auto t2 = Clock::now();
+        if (t1 == Clock::time_point{}) {
+          stab += std::chrono::duration<double>(t2 - t0).count();
+        } else {
+          stab += std::chrono::duration<double>(t1 - t0).count();
+          sim += std::chrono::duration<double>(t2 - t1).count();
+        }
+      }
+    } acc{t_stability, t_simulation, t0};
     double worst_ct = -std::numeric_limits<double>::infinity();
     for (const auto& t : verts) worst_ct = std::max(worst_ct, max_real_part(ct_closed_loop(s, f, t)));
     if (!(worst_ct < 0)) return 1e6 + std::min(1e3, worst_ct);
@@ -36,6 +54,7 @@ struct Objective {
     for (const auto& t : grid3) rho_m = std::max(rho_m, spectral_radius(sd_closed_loop(s, f, t, ts * s.rate_margin, delay)));
     const double rho_m_req = std::exp(-s.min_decay_rate * ts * s.rate_margin);
     if (!(rho_m < 1.0)) return 1e4 + std::min(1e3, rho_m);
+    acc.t1 = Clock::now();
     double ise = 0, peak_u = 0, tail = 0;
     for (const auto& t : verts) {
       const SimResult r = simulate(s, f, t, ts, delay, s.sim_duration);
@@ -97,7 +116,7 @@ SynthResult synthesize(const Spec& s, double rate_hz, int delay) {
   std::ostringstream log;
   const Chain ch = find_chain(s);
   const double ts = 1.0 / rate_hz;
-  Objective obj{s, ts, delay, std::exp(-s.min_decay_rate * ts), vertices_t(s), {}, 0};
+  Objective obj{s, ts, delay, std::exp(-s.min_decay_rate * ts), vertices_t(s), {}, 0, 0.0, 0.0};
   // 3-point grid per uncertain dimension (includes the vertices)
   {
     std::vector<std::size_t> act;
@@ -151,6 +170,8 @@ SynthResult synthesize(const Spec& s, double rate_hz, int delay) {
     }
   }
   if (best_f.empty()) throw std::runtime_error("synthesize: no admissible starting point from pole placement");
+  res.start_evaluations = obj.evals;
+  res.start_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   log << "start (pole placement sweep): J = " << best_j << "\n";
   // 2. Nelder-Mead (NLopt LN_NELDERMEAD) in log(eps)
   const auto e0 = eps_from_gains(ch, best_f);
@@ -195,6 +216,8 @@ SynthResult synthesize(const Spec& s, double rate_hz, int delay) {
   }
   res.eps = eps_from_gains(ch, res.f);
   res.evaluations = obj.evals;
+  res.t_stability = obj.t_stability;
+  res.t_simulation = obj.t_simulation;
   log << "Nelder-Mead: J = " << res.objective << " after " << obj.evals << " objective evaluations\n";
   res.log = log.str();
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -230,6 +253,23 @@ std::string raw_lit(long long r) {
 }
 }  // namespace
 
+std::string header_namespace(const Spec& s, double rate_hz) {
+  auto ident = [](const std::string& text) {
+    std::string id;
+    for (char ch : text) {
+      const auto u = static_cast<unsigned char>(ch);
+      id += std::isalnum(u) ? static_cast<char>(std::tolower(u)) : (ch == '.' ? 'p' : '_');
+    }
+    return id;
+  };
+  char buf[64];
+  if (rate_hz >= 1000.0 && std::fmod(rate_hz, 1000.0) == 0.0) std::snprintf(buf, sizeof buf, "%gkhz", rate_hz / 1000.0);
+  else std::snprintf(buf, sizeof buf, "%ghz", rate_hz);
+  std::string name = ident(s.name);
+  if (name.empty() || std::isdigit(static_cast<unsigned char>(name[0]))) name = "spec_" + name;
+  return name + "_" + ident(buf);
+}
+
 std::string make_header(const Spec& s, const std::vector<double>& f, double rate_hz, int delay,
                         const std::string& provenance) {
   const std::size_t n = s.n(), r = s.r();
@@ -241,8 +281,9 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
     f1(i) = f[static_cast<std::size_t>(i)];
   }
   const model::Compensator comp = model::compensator(d, f1);
-  Eigen::MatrixXd phi, gam;
-  zoh_balanced(comp.ac, comp.bc, ts, phi, gam);
+  const model::Discrete cd = model::zoh(comp.ac, comp.bc, ts);
+  const Eigen::MatrixXd& phi = cd.ad;
+  const Eigen::MatrixXd& gam = cd.bd;
   std::vector<double> f2(f.begin() + static_cast<long>(r), f.end());
 
   // ---- range analysis and scaling
@@ -319,7 +360,7 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   const int qv = std::clamp(30 - static_cast<int>(std::ceil(std::log2(bmax))), 0, 30);
 
   std::ostringstream o;
-  const std::string ns = "hydraulic_1khz";
+  const std::string ns = header_namespace(s, rate_hz);
   o << "// firmware/include/imptrack/params/" << ns << ".hpp  -- GENERATED by imptrack-design, do not edit\n";
   o << "// Source: " << provenance << "\n";
   o << "// Spec '" << s.name << "': n = " << n << ", r = " << r << ", rate " << fmt_d(rate_hz) << " Hz, delay "

@@ -10,6 +10,11 @@ struct Discrete {
   Eigen::MatrixXd bd;  // int_0^T exp(A s) ds B
 };
 
+// Power-of-two diagonal balancing (Parlett and Reinsch, LAPACK dgebal without permutation):
+// returns d such that D^-1 M D (D = diag(d)) has balanced row and column norms. The similarity is
+// exact in floating point. Used by expm; also for eigenvalues of badly scaled matrices.
+[[nodiscard]] Eigen::VectorXd balance(const Eigen::MatrixXd& m);
+
 // Matrix exponential with power-of-two diagonal balancing ahead of Eigen's scaling and squaring
 // (Pade approximant): accurate for matrices whose entries span many orders of magnitude.
 [[nodiscard]] Eigen::MatrixXd expm(const Eigen::MatrixXd& m);
