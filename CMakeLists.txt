@@ -11,6 +11,7 @@ list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake")
 include(ImptrackFirmwareRules)
 
 option(IMPTRACK_BUILD_TESTS "Build the host test suite" ON)
+option(IMPTRACK_BUILD_BENCH "Build the host benchmarks (bench/, tools/run-bench; never in cross builds)" ON)
 
 # The firmware core and the HAL build for every target; host tools, the SIL and the tests only
 # where there is a host (cross builds come from toolchain/ and the cortex-* presets).
@@ -25,5 +26,8 @@ if(NOT CMAKE_CROSSCOMPILING)
     enable_testing()
     include(ImptrackTesting)
     add_subdirectory(tests)
+  endif()
+  if(IMPTRACK_BUILD_BENCH)
+    add_subdirectory(bench)
   endif()
 endif()

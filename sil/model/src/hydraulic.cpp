@@ -12,7 +12,9 @@ std::vector<Scenario> box_vertices(const QBox& box) {
   for (int i = 0; i < 8; ++i) {
     const Q q{(i & 1) ? box.hi.beta : box.lo.beta, (i & 2) ? box.hi.ktp : box.lo.ktp,
               (i & 4) ? box.hi.kf : box.lo.kf};
-    out.push_back({"v" + std::to_string(i), q});
+    std::string name = "v";  // not "v" + to_string(i): GCC 12 -O3 warns (false -Wrestrict)
+    name += std::to_string(i);
+    out.push_back({name, q});
   }
   return out;
 }
