@@ -18,6 +18,9 @@
 //   --jitter-us J          delay each frame by U(0, J) us; per-ID order is kept (a frame is never
 //                          released before an earlier frame of the same ID and direction);
 //                          frames of different IDs may overtake each other
+//   --pace-order           bus-paced runs: SYNC (a2b) and STATUS (b2a), the frames that close a
+//                          cycle, are never released before an earlier frame of their
+//                          direction, so jitter and duplicates stay within the cycle
 //   --duplicate DIR:ID:P   send a second copy with probability P, --duplicate-delay-us later
 //   --bitflip DIR:ID:P     flip one uniformly chosen bit of the 8 data bytes with probability P;
 //                          each corrupted frame is counted (only when its send succeeded)
@@ -25,9 +28,13 @@
 //                          re-encoded with the frame's own (advancing) alive counter and a valid
 //                          CRC: a faulty sensor, not a bus fault
 //   --range-sensor POS_M   SENSOR position replaced by POS_M (valid CRC, own counter)
-//   --flood-factor F       inject foreign-ID frames at F x --rate on --flood-side (a|b|both);
+//   --flood-factor F       inject foreign-ID frames at F x the wall-clock frame rate
+//                          (--rate / --time-scale) on --flood-side (a|b|both), or with
+//                          --flood-plant-time F frames per SENSOR frame (plant time);
 //                          IDs exclude the protocol's, random DLC and data
-// DIR is a2b, b2a or both; ID is hex (0x101) or '*'.
+// DIR is a2b, b2a or both; ID is hex (0x101) or '*' (every ID except SYNC 0x080: in bus-paced
+// runs SYNC stands in for the firmware's own cycle timer, which a bus fault cannot take away;
+// name 0x080 explicitly to fault it).
 //
 // Output (--json): configuration, per direction forwarded/dropped/delayed/duplicated/corrupted
 // counts (also per ID), flood counts, send failures, kernel drops, and the events with their
@@ -95,6 +102,7 @@ struct Rule {
   double t = 0.0;          // burst: start, plant time s
   long n = 0;              // burst: frames
   bool matches(int d, std::uint32_t fid) const {
+    if (id < 0 && fid == proto::SyncMsg::kId) return false;  // '*' spares the time base
     return (dir < 0 || dir == d) && (id < 0 || static_cast<std::uint32_t>(id) == fid);
   }
 };
@@ -206,6 +214,9 @@ struct Event {
 
 int main(int argc, char** argv) {
   std::string bus_a = "vcan0", bus_b = "vcan1", json_path;
+  double time_scale = 1.0;  // wall seconds per plant second (the plant's --time-scale)
+  bool flood_plant_time = false;
+  bool pace_order = false;
   double rate_hz = 1000.0, from_s = 0.0, until_s = 1e30, idle_timeout_s = 30.0;
   std::uint64_t seed = 1;
   std::vector<std::string> drop_specs, burst_specs, dup_specs, flip_specs;
@@ -231,6 +242,15 @@ int main(int argc, char** argv) {
   app.add_option("--bitflip", flip_specs, "DIR:ID:P flip one data bit (repeatable)");
   app.add_flag("--stuck-sensor", stuck, "SENSOR values frozen in the window (valid CRC, counter advances)");
   auto* ro = app.add_option("--range-sensor", range_pos, "SENSOR position forced to this value, m");
+  app.add_option("--time-scale", time_scale,
+                 "wall-clock seconds per plant second (the plant's --time-scale): scales the flood")
+      ->check(CLI::Range(0.01, 1000.0));
+  app.add_flag("--pace-order", pace_order,
+               "bus-paced runs: SYNC (a2b) and STATUS (b2a) close a cycle and are never released "
+               "before an earlier frame of their direction (delays stay within the cycle)");
+  app.add_flag("--flood-plant-time", flood_plant_time,
+               "flood F frames per SENSOR (plant step) instead of on the wall clock (bus-paced "
+               "runs, where the wall-clock frame rate is whatever the host allows)");
   app.add_option("--flood-factor", flood_factor, "foreign-ID frames at this multiple of --rate");
   app.add_option("--flood-side", flood_side, "a | b | both")
       ->check(CLI::IsMember({"a", "b", "both"}))
@@ -287,7 +307,8 @@ int main(int argc, char** argv) {
   const std::int64_t jitter_ns = static_cast<std::int64_t>(jitter_us * 1e3);
   const std::int64_t dup_delay_ns = static_cast<std::int64_t>(dup_delay_us * 1e3);
   const std::int64_t flood_period_ns =
-      flood_factor > 0 ? static_cast<std::int64_t>(1e9 / (flood_factor * rate_hz) + 0.5) : 0;
+      flood_factor > 0 ? static_cast<std::int64_t>(1e9 * time_scale / (flood_factor * rate_hz) + 0.5)
+                       : 0;
   std::int64_t next_flood_ns = 0;
   std::int64_t last_rx_mono = hal::monotonic_ns();
   const std::int64_t idle_ns = static_cast<std::int64_t>(idle_timeout_s * 1e9);
@@ -310,11 +331,18 @@ int main(int argc, char** argv) {
       ++pc.send_failures;
     }
   };
+  std::int64_t last_release_dir[2] = {0, 0};
   auto enqueue = [&](int dir, const hal::CanFrame& f, bool corrupted, std::int64_t delay_ns) {
     const std::int64_t now = hal::monotonic_ns();
     std::int64_t rel = now + delay_ns;
     auto& lr = last_release[dir][f.id];
     if (rel < lr) rel = lr;  // keep per-ID order
+    // Bus-paced runs: the frame closing a cycle (SYNC towards the firmware, STATUS towards
+    // the plant) never overtakes an earlier frame of its direction.
+    const bool closes_cycle = (dir == kA2B && f.id == proto::SyncMsg::kId) ||
+                              (dir == kB2A && f.id == proto::StatusMsg::kId);
+    if (pace_order && closes_cycle && rel < last_release_dir[dir]) rel = last_release_dir[dir];
+    if (rel > last_release_dir[dir]) last_release_dir[dir] = rel;
     lr = rel;
     if (rel <= now && queue.empty()) {
       send_to(dir, f, corrupted);
@@ -332,9 +360,54 @@ int main(int argc, char** argv) {
     ++e.frames;
   };
 
+  const bool flood_on = flood_factor > 0;
+  const bool flood_a = flood_on && (flood_side == "a" || flood_side == "both");
+  const bool flood_b = flood_on && (flood_side == "b" || flood_side == "both");
+  // One flood frame per flooded side: a random foreign ID (never the protocol's), DLC 0..8.
+  auto flood_round = [&] {
+    for (int side = 0; side < 2; ++side) {
+      if ((side == 0 && !flood_a) || (side == 1 && !flood_b)) continue;
+      const std::uint64_t r = draw(seed, kFlood, side, 0, flood_index);
+      hal::CanFrame f;
+      do {
+        f.id = static_cast<std::uint32_t>(splitmix64(r + f.id) % 0x800u);
+      } while (f.id == proto::ReferenceMsg::kId || f.id == proto::SensorMsg::kId ||
+               f.id == proto::CommandMsg::kId || f.id == proto::StatusMsg::kId ||
+               f.id == proto::SyncMsg::kId);
+      f.len = static_cast<std::uint8_t>((r >> 16) % 9u);
+      const std::uint64_t data = splitmix64(r ^ 0x5555);
+      for (int i = 0; i < 8; ++i) f.data[i] = static_cast<std::uint8_t>(data >> (8 * i));
+      if (port[side].send(f).ok()) {
+        ++flood_sent[side];
+      } else {
+        ++flood_failed[side];
+      }
+    }
+    ++flood_index;
+  };
+  // Wall-clock flood (real-time runs): F x the frame rate on the wall clock.
+  auto flood = [&](std::int64_t now) {
+    if (!flood_on || flood_plant_time) return;
+    if (!in_window()) {
+      next_flood_ns = 0;
+      return;
+    }
+    if (next_flood_ns == 0) next_flood_ns = now;
+    while (next_flood_ns <= now) {
+      flood_round();
+      next_flood_ns += flood_period_ns;
+    }
+  };
+
   auto handle = [&](int dir, hal::CanFrame f, const hal::RxInfo& info) {
     if (first_frame_rt == 0) first_frame_rt = info.timestamp_ns;
-    if (dir == kA2B && f.id == proto::SensorMsg::kId && !f.extended) ++step;
+    if (dir == kA2B && f.id == proto::SensorMsg::kId && !f.extended) {
+      ++step;
+      // Plant-time flood (bus-paced runs): F frames per plant step inside the window.
+      if (flood_on && flood_plant_time && in_window()) {
+        for (long i = 0; i < std::lround(flood_factor); ++i) flood_round();
+      }
+    }
     auto& tc = total[dir];
     auto& pc = per_id[dir][f.id];
     ++tc.received;
@@ -430,37 +503,6 @@ int main(int argc, char** argv) {
     if (touched) note(window_event, info, step);
   };
 
-  const bool flood_a = flood_period_ns > 0 && (flood_side == "a" || flood_side == "both");
-  const bool flood_b = flood_period_ns > 0 && (flood_side == "b" || flood_side == "both");
-  auto flood = [&](std::int64_t now) {
-    if (flood_period_ns == 0) return;
-    if (!in_window()) {
-      next_flood_ns = 0;
-      return;
-    }
-    if (next_flood_ns == 0) next_flood_ns = now;
-    while (next_flood_ns <= now) {
-      for (int side = 0; side < 2; ++side) {
-        if ((side == 0 && !flood_a) || (side == 1 && !flood_b)) continue;
-        const std::uint64_t r = draw(seed, kFlood, side, 0, flood_index);
-        hal::CanFrame f;
-        do {
-          f.id = static_cast<std::uint32_t>(splitmix64(r + f.id) % 0x800u);
-        } while (f.id == proto::ReferenceMsg::kId || f.id == proto::SensorMsg::kId ||
-                 f.id == proto::CommandMsg::kId || f.id == proto::StatusMsg::kId);
-        f.len = static_cast<std::uint8_t>((r >> 16) % 9u);
-        const std::uint64_t data = splitmix64(r ^ 0x5555);
-        for (int i = 0; i < 8; ++i) f.data[i] = static_cast<std::uint8_t>(data >> (8 * i));
-        if (port[side].send(f).ok()) {
-          ++flood_sent[side];
-        } else {
-          ++flood_failed[side];
-        }
-      }
-      ++flood_index;
-      next_flood_ns += flood_period_ns;
-    }
-  };
 
   pollfd fds[2] = {{port[0].fd(), POLLIN, 0}, {port[1].fd(), POLLIN, 0}};
   while (!g_stop.load()) {
@@ -515,7 +557,7 @@ int main(int argc, char** argv) {
                           {"last_rx_realtime_ns", e.last_rx_realtime_ns}};
   };
   nlohmann::json j;
-  j["config"] = {{"plant_bus", bus_a},   {"fw_bus", bus_b},         {"rate_hz", rate_hz},
+  j["config"] = {{"plant_bus", bus_a},   {"fw_bus", bus_b},         {"rate_hz", rate_hz}, {"time_scale", time_scale},
                  {"seed", seed},         {"from_s", from_s},        {"until_s", until_s >= 1e29 ? -1.0 : until_s},
                  {"from_step", from_step}, {"until_step", until_step == LONG_MAX ? -1 : until_step},
                  {"drop", drop_specs},   {"burst", burst_specs},    {"jitter_us", jitter_us},
@@ -523,7 +565,7 @@ int main(int argc, char** argv) {
                  {"duplicate", dup_specs}, {"duplicate_delay_us", dup_delay_us},
                  {"bitflip", flip_specs}, {"stuck_sensor", stuck},
                  {"range_sensor_m", range ? range_pos : 0.0}, {"range_sensor", range},
-                 {"flood_factor", flood_factor}, {"flood_side", flood_side}};
+                 {"flood_factor", flood_factor}, {"flood_plant_time", flood_plant_time}, {"pace_order", pace_order}, {"flood_side", flood_side}};
   for (int d = 0; d < 2; ++d) {
     nlohmann::json dj = total[d].to_json();
     nlohmann::json ids = nlohmann::json::object();

@@ -5,10 +5,25 @@
 // kernel CAN interface. Modes:
 //   lockstep  (default) event-driven: every SENSOR frame is answered by one COMMAND at once;
 //             the plant advances only when the command has arrived.
-//   realtime  on CLOCK_MONOTONIC absolute deadlines at the control rate: each cycle drains the
-//             receive queue and answers the newest SENSOR.
+//   realtime  a cycle per period on the wall clock, in one of two synchronisations (--sync):
+//     sensor  (default) the cycle is triggered by the SENSOR frame's arrival, as a servo drive
+//             synchronises to its sensor/SYNC message, with a watchdog: when no SENSOR arrived
+//             --timeout-periods (1.5) periods after the last one, a NO_NEW_DATA cycle runs, and
+//             then one per period while the data stays away. Two clocks never beat against each
+//             other, and a lost sensor is still seen within N+0.5 periods.
+//     timer   free-running CLOCK_MONOTONIC absolute deadlines at the control rate: each cycle
+//             drains the receive queue and answers the newest SENSOR. Two unsynchronised clocks:
+//             cycles without a new sample and samples lost by overwriting happen whenever the
+//             phases drift across each other (and all the time on a host with wake-up jitter).
+//   frame     (--sync frame, without --realtime) paced by the bus: one cycle per SYNC frame, each
+//             closed by a STATUS frame carrying the SYNC's counter, so the plant can run on plant
+//             time at whatever speed the host allows (the SIL fault campaign in the TCG VM). A
+//             wall-clock watchdog (--sync-timeout) enters the safe state when SYNC stops.
+//   Overruns (reported in STATUS and --stats): sensor sync counts a SENSOR whose cycle starts
+//   more than one period after its kernel receive timestamp; timer sync counts skipped deadlines.
 // Exits on SIGTERM/SIGINT, or when no frame arrived for --idle-timeout seconds, writing its
 // counters as JSON (--stats).
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -36,6 +51,9 @@ struct Options {
   std::string bus = "vcan0";
   std::string arith = "double";
   bool realtime = false;
+  std::string sync = "sensor";
+  double timeout_periods = 1.5;
+  double sync_timeout_s = 0.5;
   double rate_hz = hp::kRateHz;
   double idle_timeout_s = 30.0;
   double duration_s = 0.0;  // realtime: stop after this long (0: until signalled)
@@ -80,7 +98,7 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
   }
 
   std::uint64_t send_errors = 0, rx_errors = 0, cycles = 0, cycles_without_sensor = 0;
-  std::uint64_t error_frames = 0, overruns = 0;
+  std::uint64_t error_frames = 0, overruns = 0, sync_errors = 0, sync_losses = 0;
   imptrack::protocol::Payload out{};
   const std::int64_t period_ns = static_cast<std::int64_t>(1e9 / opt.rate_hz + 0.5);
   std::int64_t last_rx_ns = hal::monotonic_ns();
@@ -107,7 +125,78 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
     }
   };
 
-  if (!opt.realtime) {
+  // One wait for the next cycle trigger (the frame `trigger_id`) until deadline_ns, waking at
+  // least every 100 ms to see signals. Other frames go to the axis; error frames and receive
+  // errors are counted.
+  enum class Wake { kTrigger, kTimeout, kOther, kStop };
+  auto wait_trigger = [&](std::int64_t deadline_ns, std::uint32_t trigger_id, hal::CanFrame& f,
+                          hal::RxInfo& info) {
+    const std::int64_t wait = std::min<std::int64_t>(
+        std::max<std::int64_t>(deadline_ns - hal::monotonic_ns(), 0), 100'000'000);
+    const hal::Status s = port.receive(f, info, wait);
+    if (s.code == hal::Errc::kTimeout) {
+      return hal::monotonic_ns() < deadline_ns ? Wake::kOther : Wake::kTimeout;
+    }
+    if (!s.ok()) {
+      ++rx_errors;
+      const bool gone = s.code == hal::Errc::kInterfaceDown || s.code == hal::Errc::kNotOpen;
+      return gone ? Wake::kStop : Wake::kOther;
+    }
+    last_rx_ns = hal::monotonic_ns();
+    if (f.error) {
+      ++error_frames;
+      return Wake::kOther;
+    }
+    if (f.id != trigger_id) {
+      axis.receive(f.id, f.data.data(), f.len);
+      return Wake::kOther;
+    }
+    return Wake::kTrigger;
+  };
+
+  if (opt.sync == "frame") {
+    // Bus-paced (see the header comment): SYNC triggers the cycle; REFERENCE and SENSOR frames
+    // received before it count in it.
+    const std::int64_t sync_timeout_ns = static_cast<std::int64_t>(opt.sync_timeout_s * 1e9);
+    std::int64_t watchdog = hal::monotonic_ns() + sync_timeout_ns;
+    bool lost = false, seen_sync = false;
+    imptrack::protocol::Payload st{};
+    while (!g_stop.load()) {
+      if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
+      hal::CanFrame f;
+      hal::RxInfo info;
+      const Wake w = wait_trigger(watchdog, imptrack::protocol::SyncMsg::kId, f, info);
+      if (w == Wake::kStop) break;
+      if (w == Wake::kOther) continue;
+      if (w == Wake::kTimeout) {
+        // No SYNC for --sync-timeout: the time master is gone. Safe state, then a 10 Hz
+        // heartbeat so a master that comes back sees this node.
+        if (!lost && seen_sync) ++sync_losses;  // a master that never started is no loss
+        lost = true;
+        axis.time_base_lost();
+        axis.make_status(st);
+        send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
+        watchdog = hal::monotonic_ns() + 100'000'000;
+        continue;
+      }
+      imptrack::protocol::SyncMsg y;
+      if (imptrack::protocol::decode(f.data.data(), f.len, y) != imptrack::protocol::DecodeError::kOk) {
+        ++sync_errors;  // counted and dropped: no cycle on a corrupted trigger
+        continue;
+      }
+      lost = false;
+      seen_sync = true;
+      watchdog = last_rx_ns + sync_timeout_ns;
+      ++cycles;
+      if (axis.cycle_on_sync(y.counter, out)) {
+        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
+      } else {
+        ++cycles_without_sensor;
+      }
+      axis.make_status(st);  // closes the cycle: the master's pace
+      send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
+    }
+  } else if (!opt.realtime) {
     while (!g_stop.load()) {
       hal::CanFrame f;
       hal::RxInfo info;
@@ -131,6 +220,42 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
         ++cycles;
         heartbeat();
       }
+    }
+  } else if (opt.sync == "sensor") {
+    // Sensor-synchronised cycle with a watchdog (see the header comment).
+    const std::int64_t watchdog_ns = static_cast<std::int64_t>(opt.timeout_periods * period_ns);
+    const std::int64_t end_ns =
+        opt.duration_s > 0 ? hal::monotonic_ns() + static_cast<std::int64_t>(opt.duration_s * 1e9)
+                           : INT64_MAX;
+    std::int64_t deadline = hal::monotonic_ns() + watchdog_ns;
+    while (!g_stop.load() && hal::monotonic_ns() < end_ns) {
+      if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
+      hal::CanFrame f;
+      hal::RxInfo info;
+      const Wake w = wait_trigger(deadline, imptrack::protocol::SensorMsg::kId, f, info);
+      if (w == Wake::kStop) break;
+      if (w == Wake::kOther) continue;
+      if (w == Wake::kTimeout) {
+        // No SENSOR within the watchdog time: a cycle on no new data, then one per period.
+        ++cycles;
+        ++cycles_without_sensor;
+        axis.set_overruns(static_cast<std::uint32_t>(overruns));
+        if (axis.cycle(out)) send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
+        heartbeat();
+        deadline += period_ns;
+        continue;
+      }
+      // A cycle starting more than a period after its sample arrived has overrun its slot.
+      if (info.has_timestamp && hal::realtime_ns() - info.timestamp_ns > period_ns) ++overruns;
+      ++cycles;
+      axis.set_overruns(static_cast<std::uint32_t>(overruns));
+      if (axis.on_frame(f.id, f.data.data(), f.len, out)) {
+        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
+      } else {
+        ++cycles_without_sensor;  // a SENSOR that gave no usable sample (CRC, repeated, ...)
+      }
+      heartbeat();
+      deadline = last_rx_ns + watchdog_ns;
     }
   } else {
     hal::PeriodicTimer timer;
@@ -174,7 +299,10 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
 
   const auto& c = axis.counters();
   nlohmann::json j = {{"arith", opt.arith},
-                      {"mode", opt.realtime ? "realtime" : "lockstep"},
+                      {"mode", opt.sync == "frame" ? "sync-frame" : opt.realtime ? "realtime" : "lockstep"},
+                      {"sync", opt.realtime || opt.sync == "frame" ? opt.sync : "sensor"},
+                      {"sync_errors", sync_errors},
+                      {"sync_losses", sync_losses},
                       {"cycles", cycles},
                       {"cycles_without_sensor", cycles_without_sensor},
                       {"sensor_ok", c.sensor_ok},
@@ -216,6 +344,20 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"double", "float", "fixed"}))
       ->capture_default_str();
   app.add_flag("--realtime", opt.realtime, "run on absolute deadlines at the control rate");
+  app.add_option("--sync", opt.sync,
+                 "realtime: cycle triggered by the SENSOR frame with a watchdog (sensor), or by a "
+                 "free-running timer (timer); frame (without --realtime): one cycle per SYNC "
+                 "frame, a STATUS closing each")
+      ->check(CLI::IsMember({"sensor", "timer", "frame"}))
+      ->capture_default_str();
+  app.add_option("--timeout-periods", opt.timeout_periods,
+                 "sensor sync: periods after the last SENSOR before a no-new-data cycle")
+      ->check(CLI::Range(1.0, 10.0))
+      ->capture_default_str();
+  app.add_option("--sync-timeout", opt.sync_timeout_s,
+                 "sync frame: wall-clock seconds without SYNC before the safe state")
+      ->check(CLI::Range(0.001, 60.0))
+      ->capture_default_str();
   app.add_option("--rate", opt.rate_hz, "control rate in Hz (realtime mode)")->capture_default_str();
   app.add_option("--duration", opt.duration_s, "realtime: stop after this many seconds (0: never)");
   app.add_option("--idle-timeout", opt.idle_timeout_s, "exit when the bus is silent this long (s)")
@@ -224,6 +366,10 @@ int main(int argc, char** argv) {
   app.add_option("--status-every", opt.status_every, "cycles between STATUS frames (0: none)")
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  if (opt.realtime && opt.sync == "frame") {
+    std::fprintf(stderr, "imptrack-fw-sil: --sync frame is paced by SYNC frames, not --realtime\n");
+    return 2;
+  }
   if (opt.rate_hz <= 0) {
     std::fprintf(stderr, "imptrack-fw-sil: --rate must be positive\n");
     return 2;

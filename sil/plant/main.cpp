@@ -45,6 +45,9 @@ struct Options {
   double duration_s = 60.0;
   int delay = 1;
   bool realtime = false;
+  double time_scale = 1.0;  // realtime: wall-clock seconds per simulated second
+  bool sync_frames = false;  // paced by the firmware's STATUS after a SYNC frame
+  double cycle_timeout_s = 0.05;
   std::string csv_path;
   std::string summary_path;
   double command_timeout_s = 5.0;
@@ -106,6 +109,8 @@ struct Stats {
   long fault_resets = 0;         // supervisor role: EnableRequest pulses after a firmware fault
   long command_loss_events = 0;  // realtime: reactions to missing commands
   long fw_fault_commands = 0;    // COMMAND frames reporting the Fault state
+  long cycle_timeouts = 0;       // sync frames: no STATUS closing the cycle within the timeout
+  long status_bad = 0;           // sync frames: STATUS frames failing length or CRC
   double max_abs_error_window = 0.0, sum_sq_window = 0.0;
   long n_window = 0;
   double peak_abs_u = 0.0;
@@ -127,6 +132,22 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({0, 1}))
       ->capture_default_str();
   app.add_flag("--realtime", o.realtime, "absolute deadlines; commands applied on arrival");
+  app.add_flag("--sync-frames", o.sync_frames,
+               "plant time, paced by the bus: after REFERENCE(k) and SENSOR(k) send SYNC(k) (the "
+               "firmware's cycle trigger, imptrack-fw-sil --sync frame) and end the period when "
+               "the firmware's STATUS for cycle k arrives or after --cycle-timeout; commands act "
+               "from the next period (one sample delay); missing commands as in --realtime");
+  app.add_option("--cycle-timeout", o.cycle_timeout_s,
+                 "sync frames: wall-clock seconds to wait for the STATUS closing a cycle (a lost "
+                 "frame costs this much wall time, not plant time)")
+      ->check(CLI::Range(0.001, 10.0))
+      ->capture_default_str();
+  app.add_option("--time-scale", o.time_scale,
+                 "realtime: wall-clock seconds per simulated second (1: real time; 5: a 1 kHz "
+                 "plant steps every 5 ms of wall time, for hosts that cannot hold 1 kHz, such as "
+                 "the TCG VM; the firmware then runs at --rate / time-scale)")
+      ->check(CLI::Range(0.01, 1000.0))
+      ->capture_default_str();
   app.add_option("--csv", o.csv_path, "signals CSV output");
   app.add_option("--summary", o.summary_path, "scenario summary JSON output");
   app.add_option("--command-timeout", o.command_timeout_s, "lockstep: wait for COMMAND(k), s")
@@ -200,6 +221,7 @@ int main(int argc, char** argv) {
     return 0;
   }
 
+  if (o.sync_frames && o.realtime) usage_error("--sync-frames and --realtime exclude each other");
   if (!(o.rate_hz > 0) || !(o.duration_s > 0) || !(o.window_s >= 0)) {
     usage_error("--rate and --duration must be positive, --window non-negative");
   }
@@ -258,7 +280,8 @@ int main(int argc, char** argv) {
   long since_reset = kResetEvery;
   long periods_without_command = 0;
 
-  const std::int64_t sub_ns = static_cast<std::int64_t>(t_s / sub * 1e9 + 0.5);
+  // Wall-clock length of a sub-step: the simulated one stretched by --time-scale.
+  const std::int64_t sub_ns = static_cast<std::int64_t>(t_s * o.time_scale / sub * 1e9 + 0.5);
   const std::int64_t period_ns_rt = sub_ns * sub;
   std::int64_t grid_t0 = 0, grid_k = 0, grid_overruns = 0;
 
@@ -278,6 +301,30 @@ int main(int argc, char** argv) {
     return true;
   };
   auto clamp_u = [&](double u) { return std::fmax(-o.u_limit, std::fmin(o.u_limit, u)); };
+  // Paced modes: a valid COMMAND received in this period (matched or not to SENSOR(k)) becomes
+  // the command to apply, clamped to the valve's input range.
+  auto accept_command = [&](const proto::CommandMsg& c, std::uint8_t k_counter) {
+    if (c.sensor_counter == k_counter) {
+      ++st.commands_matched;
+    } else {
+      ++st.commands_unmatched;
+    }
+    return clamp_u(proto::CommandMsg::kValveVoltage.to_physical(c.valve_voltage));
+  };
+  // Paced modes: a period without a valid COMMAND counts; after --command-loss-periods the
+  // configured reaction (zero: the valve's spring-centred null; hold: keep the last command).
+  auto command_loss_check = [&](long k, double u_cmd) {
+    if (!std::isnan(u_cmd)) {
+      periods_without_command = 0;
+      return;
+    }
+    if (++periods_without_command != o.command_loss_periods) return;
+    ++st.command_loss_events;
+    std::fprintf(stderr, "imptrack-plant: step %ld: no valid COMMAND for %d periods: %s\n", k,
+                 o.command_loss_periods,
+                 o.on_command_loss == "zero" ? "valve to 0 V" : "holding the last command");
+    if (o.on_command_loss == "zero") u_applied = 0.0;
+  };
 
   if (o.wait_firmware_s > 0) {
     // The firmware announces itself with a STATUS frame when its port is open (like a CANopen
@@ -336,7 +383,47 @@ int main(int argc, char** argv) {
     }
     double u_cmd = std::nan("");
 
-    if (!o.realtime) {
+    if (o.sync_frames) {
+      proto::SyncMsg y;
+      y.counter = counter;
+      proto::encode(y, p);
+      if (!send(port, proto::SyncMsg::kId, p)) ++st.send_failures;
+      // The period ends with the firmware's STATUS for this cycle (or the timeout); the newest
+      // COMMAND received meanwhile acts over the next period.
+      const std::int64_t deadline =
+          hal::monotonic_ns() + static_cast<std::int64_t>(o.cycle_timeout_s * 1e9);
+      for (;;) {
+        hal::CanFrame f;
+        hal::RxInfo info;
+        const hal::Status rs = port.receive_until(f, info, deadline);
+        if (rs.code == hal::Errc::kTimeout) {
+          ++st.cycle_timeouts;
+          break;
+        }
+        if (!rs.ok() || f.error) continue;
+        if (f.id == proto::StatusMsg::kId) {
+          proto::StatusMsg sm;
+          if (proto::decode(f.data.data(), f.len, sm) != proto::DecodeError::kOk) {
+            ++st.status_bad;
+            continue;
+          }
+          fw_state = static_cast<int>(sm.state);
+          if (sm.cycle_counter == counter) break;
+          continue;  // a late STATUS of an earlier cycle
+        }
+        proto::CommandMsg c;
+        if (!decode_command(f, c)) continue;
+        u_cmd = accept_command(c, counter);
+      }
+      if (csv) {
+        std::fprintf(csv.get(), "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%.6f,%.6f,%.9e\n", k, t, yr,
+                     x(0), x(1), x(2), plant.disturbance(), u_cmd, u_applied, e);
+      }
+      plant.step(u_applied);
+      st.peak_abs_u = std::fmax(st.peak_abs_u, std::fabs(u_applied));
+      if (!std::isnan(u_cmd)) u_applied = u_cmd;  // acts over the next period
+      command_loss_check(k, u_cmd);
+    } else if (!o.realtime) {
       // Wait for COMMAND(k); anything else is counted and skipped.
       const std::int64_t deadline =
           hal::monotonic_ns() + static_cast<std::int64_t>(o.command_timeout_s * 1e9);
@@ -410,28 +497,13 @@ int main(int argc, char** argv) {
           if (!rs.ok()) break;  // timeout: this sub-step's boundary reached
           proto::CommandMsg c;
           if (!decode_command(f, c)) continue;
-          if (c.sensor_counter == counter) {
-            ++st.commands_matched;
-          } else {
-            ++st.commands_unmatched;
-          }
-          u_cmd = clamp_u(proto::CommandMsg::kValveVoltage.to_physical(c.valve_voltage));
+          u_cmd = accept_command(c, counter);
         }
         plant.step(u_applied);  // the command held over this sub-step
         st.peak_abs_u = std::fmax(st.peak_abs_u, std::fabs(u_applied));
         if (!std::isnan(u_cmd)) u_applied = u_cmd;
       }
-      if (std::isnan(u_cmd)) {
-        if (++periods_without_command == o.command_loss_periods) {
-          ++st.command_loss_events;
-          std::fprintf(stderr, "imptrack-plant: step %ld: no valid COMMAND for %d periods: %s\n", k,
-                       o.command_loss_periods,
-                       o.on_command_loss == "zero" ? "valve to 0 V" : "holding the last command");
-          if (o.on_command_loss == "zero") u_applied = 0.0;
-        }
-      } else {
-        periods_without_command = 0;
-      }
+      command_loss_check(k, u_cmd);
     }
     ++st.steps;
     counter = static_cast<std::uint8_t>((counter + 1) % proto::kCounterModulo);
@@ -441,8 +513,9 @@ int main(int argc, char** argv) {
   nlohmann::json j = {
       {"name", o.name},
       {"q", {{"beta", q.beta}, {"ktp", q.ktp}, {"kf", q.kf}}},
-      {"mode", o.realtime ? "realtime" : "lockstep"},
+      {"mode", o.sync_frames ? "sync-frames" : o.realtime ? "realtime" : "lockstep"},
       {"rate_hz", o.rate_hz},
+      {"time_scale", o.realtime ? o.time_scale : 0.0},
       {"delay_samples", o.realtime ? -1 : o.delay},
       {"steps", st.steps},
       {"steps_requested", steps},
@@ -456,6 +529,8 @@ int main(int argc, char** argv) {
       {"command_bad_frames", st.command_bad},
       {"foreign_frames", st.foreign_frames},
       {"command_timeouts", st.timeouts},
+      {"cycle_timeouts", st.cycle_timeouts},
+      {"status_bad_frames", st.status_bad},
       {"send_failures", st.send_failures},
       {"fault_resets", st.fault_resets},
       {"command_loss_events", st.command_loss_events},

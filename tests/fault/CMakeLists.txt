@@ -5,12 +5,15 @@
 # shows every case's verdict. Needs imptrack-fw-sil (built only when the generated parameter
 # header exists) and imptrack-fault-proxy (sil/fault-proxy, added in sil/CMakeLists.txt).
 #
-# The firmware's parameters are designed for one sample rate; the plant's step must match it.
+# Bus-paced on plant time by default (run-campaign --fw-mode sync: a SYNC frame per plant step),
+# so the verdicts do not depend on the speed or load of the host or of the TCG VM.
 #   IMPTRACK_FAULT_FW          firmware binary (default: the tree's imptrack-fw-sil)
 #   IMPTRACK_FAULT_PLANT_RATE  plant step rate, Hz = the firmware parameters' design rate
-#   IMPTRACK_FAULT_FW_RATE     firmware cycle rate on the wall clock, Hz
+#   IMPTRACK_FAULT_FW_MODE     sync (default) | realtime (needs a host holding the rate)
+#   IMPTRACK_FAULT_FW_RATE     realtime mode: firmware cycle rate on the wall clock, Hz
 set(IMPTRACK_FAULT_PLANT_RATE 1000 CACHE STRING "fault campaign: plant step rate (Hz)")
 set(IMPTRACK_FAULT_FW_RATE 1000 CACHE STRING "fault campaign: firmware cycle rate (Hz)")
+set(IMPTRACK_FAULT_FW_MODE sync CACHE STRING "fault campaign: sync | realtime")
 set(IMPTRACK_FAULT_FW "" CACHE FILEPATH "fault campaign: firmware binary (default imptrack-fw-sil)")
 
 if(NOT TARGET imptrack-plant OR NOT TARGET imptrack-fault-proxy)
@@ -31,12 +34,13 @@ set(_cases baseline drop_1pct drop_10pct burst_5 burst_50 jitter_half_period dup
   bitflip_0.1pct stuck_sensor sensor_out_of_range plant_restart fw_sigkill_restart
   foreign_flood_10x)
 
-# The campaign itself: 13 cases x ~18 s in one VM, about 5 min of wall time (limit 12 min).
-imptrack_add_command_test(fault_campaign LABEL fault TIMEOUT 900
+# The campaign itself: 13 cases x 8000 plant steps in one VM (measured: see README).
+imptrack_add_command_test(fault_campaign LABEL fault TIMEOUT 3600
   COMMAND /usr/bin/python3 "${CMAKE_CURRENT_SOURCE_DIR}/run-campaign" --no-report
           --fw "${_fw}" --plant $<TARGET_FILE:imptrack-plant>
           --proxy $<TARGET_FILE:imptrack-fault-proxy> --out "${_out}"
-          --plant-rate ${IMPTRACK_FAULT_PLANT_RATE} --fw-rate ${IMPTRACK_FAULT_FW_RATE})
+          --plant-rate ${IMPTRACK_FAULT_PLANT_RATE} --fw-rate ${IMPTRACK_FAULT_FW_RATE}
+          --fw-mode ${IMPTRACK_FAULT_FW_MODE})
 set_tests_properties(fault_campaign PROPERTIES RESOURCE_LOCK vcan FIXTURES_SETUP fault_campaign)
 
 foreach(c IN LISTS _cases)

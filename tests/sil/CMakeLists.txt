@@ -22,3 +22,12 @@ imptrack_add_command_test(sil_with_vcan_selftest LABEL sil TIMEOUT 400
   COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/with-vcan-selftest.sh" "${IMPTRACK_WITH_VCAN}" "${CMAKE_CURRENT_BINARY_DIR}/with-vcan-selftest.out")
 # One VM (or namespace) at a time: they share the two cores with every other test.
 set_tests_properties(sil_hal_socketcan_vcan sil_with_vcan_selftest PROPERTIES RESOURCE_LOCK vcan)
+
+# Error frames on the real kernel: injected with cansend (CAN_ERR_FLAG IDs), counted by the
+# firmware process and seen by candump.
+if(TARGET imptrack-fw-sil)
+  imptrack_add_command_test(sil_error_frames LABEL sil TIMEOUT 300
+    COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/error-frames.sh" "${IMPTRACK_WITH_VCAN}"
+            $<TARGET_FILE:imptrack-fw-sil> "${CMAKE_CURRENT_BINARY_DIR}/error-frames.out")
+  set_tests_properties(sil_error_frames PROPERTIES RESOURCE_LOCK vcan)
+endif()

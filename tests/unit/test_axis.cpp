@@ -55,9 +55,13 @@ struct Bench {
     return f;
   }
   // One event-driven cycle with REFERENCE(k) and SENSOR(k); returns whether a command came.
+  // The pressure toggles by one LSB (a live axis under load) unless `frozen`: a sensor whose
+  // values all repeat is stuck.
+  bool frozen = false;
   bool step(double pos, double yr = 0.0) {
     send_reference(yr);
-    const Frame f = sensor_frame(pos);
+    const double pres = frozen ? 0.0 : SensorMsg::kPressure.factor * (counter & 1u);
+    const Frame f = sensor_frame(pos, 0.0, pres);
     const bool sent = axis.on_frame(SensorMsg::kId, f.b, kFrameLen, out);
     counter = static_cast<std::uint8_t>((counter + 1) % kCounterModulo);
     return sent;
@@ -157,6 +161,7 @@ TEST(Axis, ImplausibleSampleEntersTheSafeStateAtOnce) {
 TEST(Axis, StuckSensorEntersTheSafeState) {
   Bench b;
   b.run_until_running();
+  b.frozen = true;
   int cycles = 0;
   while (b.axis.running() && cycles < 200) {
     b.step(0.0);  // the same position, velocity and pressure every cycle
@@ -165,6 +170,53 @@ TEST(Axis, StuckSensorEntersTheSafeState) {
   EXPECT_EQ(b.axis.fault(), FaultCode::kSensorImplausible);
   EXPECT_GE(cycles, 49);  // 50 identical samples in a row trip the check
   EXPECT_LE(cycles, 51);
+}
+
+TEST(Axis, StuckSensorCannotRecoverUntilItMovesAgain) {
+  Bench b;
+  b.run_until_running();
+  b.frozen = true;
+  for (int i = 0; i < 60 && b.axis.running(); ++i) b.step(0.001);
+  ASSERT_EQ(b.axis.fault(), FaultCode::kSensorImplausible);
+  // Fault resets while the values stay frozen: the samples are implausible, no restart (the
+  // campaign's axis ran away to 1.6 m when each reset restarted the loop on the frozen value).
+  for (int r = 0; r < 5; ++r) {
+    b.enable = false;
+    b.step(0.001);
+    b.enable = true;
+    for (int i = 0; i < 40; ++i) b.step(0.001);
+    EXPECT_FALSE(b.axis.running()) << "reset " << r;
+  }
+  // The sensor lives again: M valid cycles and a reset bring the axis back.
+  b.frozen = false;
+  for (int i = 0; i < 25; ++i) b.step(0.001);
+  b.enable = false;
+  b.step(0.001);
+  b.enable = true;
+  for (int i = 0; i < 25 && !b.axis.running(); ++i) b.step(0.001);
+  EXPECT_TRUE(b.axis.running());
+  EXPECT_EQ(b.axis.counters().recoveries, 1u);
+}
+
+TEST(Axis, SyncPacedCycleReportsItsTriggerAndALostTimeBaseIsAFault) {
+  Bench b;
+  b.run_until_running();
+  // SYNC-paced: REFERENCE and SENSOR are received, the SYNC runs the cycle.
+  b.send_reference(0.0);
+  const auto f = b.sensor_frame(0.0, 0.0, 250.0);
+  b.axis.receive(SensorMsg::kId, f.b, kFrameLen);
+  ASSERT_TRUE(b.axis.cycle_on_sync(b.counter, b.out));
+  Payload p{};
+  b.axis.make_status(p);
+  StatusMsg s;
+  ASSERT_EQ(decode(p, kFrameLen, s), DecodeError::kOk);
+  EXPECT_EQ(s.cycle_counter, b.counter);
+  EXPECT_EQ(s.state, ControllerState::kRunning);
+  b.axis.time_base_lost();
+  EXPECT_EQ(b.axis.state(), ControllerState::kFault);
+  EXPECT_EQ(b.axis.fault(), FaultCode::kSensorTimeout);
+  EXPECT_FALSE(b.axis.controller().enabled());  // null command, internal model frozen
+  EXPECT_EQ(b.axis.last_command(), 0.0);
 }
 
 TEST(Axis, RecoversAfterAnImplausibleJumpOnceTheDataSettles) {

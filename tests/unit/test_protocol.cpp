@@ -159,15 +159,26 @@ TEST(Protocol, CommandAndStatusAndReferenceRoundTrip) {
   s.counter = 2;
   s.state = ControllerState::kFault;
   s.fault_code = 0x8130;
-  s.overruns = 65535;
+  s.overruns = 65535;  // saturates at the 12-bit field's maximum
+  s.cycle_counter = 9;
   s.rx_errors = 12;
   encode(s, p);
   StatusMsg sb;
   ASSERT_EQ(decode(p, kFrameLen, sb), DecodeError::kOk);
   EXPECT_EQ(sb.fault_code, 0x8130);
-  EXPECT_EQ(sb.overruns, 65535);
+  EXPECT_EQ(sb.overruns, StatusMsg::kOverrunsMax);
+  EXPECT_EQ(sb.cycle_counter, 9);
   EXPECT_EQ(sb.rx_errors, 12);
   EXPECT_EQ(sb.state, ControllerState::kFault);
+
+  SyncMsg y;
+  y.counter = 11;
+  encode(y, p);
+  SyncMsg yb;
+  ASSERT_EQ(decode(p, kFrameLen, yb), DecodeError::kOk);
+  EXPECT_EQ(yb.counter, 11);
+  SensorMsg as_sensor;  // a SYNC payload never passes as another message (data ID in the CRC)
+  EXPECT_EQ(decode(p, kFrameLen, as_sensor), DecodeError::kCrcError);
 
   ReferenceMsg r;
   r.position_ref = ReferenceMsg::kPositionRef.to_raw(-0.0199999);

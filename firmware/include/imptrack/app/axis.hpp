@@ -7,7 +7,9 @@
 //   event-driven (lockstep SIL, PIL): on_frame() for every frame; a SENSOR frame runs a cycle at
 //     once and returns its COMMAND.
 //   periodic (real-time): receive() for every frame, then cycle() once per period; a period
-//     without a new SENSOR is a NO_NEW_DATA cycle.
+//     without a new SENSOR is a NO_NEW_DATA cycle. The period may come from the node's timer,
+//     from the SENSOR frame's arrival with a watchdog, or from a SYNC frame (cycle_on_sync();
+//     the caller's watchdog reports a lost SYNC master with time_base_lost()).
 //
 // One cycle:
 //   1. E2E check of SENSOR and REFERENCE (imptrack/protocol/e2e.hpp: CRC with data ID, alive
@@ -58,9 +60,10 @@ struct SupervisorConfig {
   double velocity_limit_mps = 0.75;
   double pressure_limit_pa = 15e6;
   double max_position_step_m = 1e-3;  // per cycle: 1 m/s at 1 kHz, above the velocity range
-  // A sensor whose position, velocity and pressure all repeat exactly for this many cycles
-  // while the axis runs is stuck (a live hydraulic axis always moves by more than one LSB of
-  // pressure); 0 disables the check.
+  // A sensor whose position, velocity and pressure all repeat exactly for this many cycles is
+  // stuck (a live, loaded hydraulic axis always moves by more than one LSB of pressure, also
+  // at the valve's null); its samples stay implausible, in any state, until they change.
+  // 0 disables the check.
   std::uint16_t stuck_cycles = 50;
 };
 
@@ -173,6 +176,7 @@ class Axis {
                             (s_check == E2ECheck::kOk || s_check == E2ECheck::kOkSomeLost ||
                              s_check == E2ECheck::kWrongSequence);
     const bool was_pending = sensor_pending_;
+    if (was_pending && sensor_decode_ == DecodeError::kOk) cycle_counter_ = sensor_in_.counter;
     sensor_pending_ = false;
     ref_pending_ = false;
     account(s_check);
@@ -184,7 +188,11 @@ class Axis {
       const std::int32_t steps = s_check == E2ECheck::kOkSomeLost ? gap_ + 1 : 1;
       if (s_check == E2ECheck::kWrongSequence) have_last_position_ = false;
       plausible = is_plausible(sensor_in_, steps);
-      if (running_ && cfg_.stuck_cycles > 0) {
+      // Stuck values are checked in every state: a sensor frozen while the axis stood in the
+      // safe state must not count as valid data for a recovery (measured in the fault
+      // campaign: otherwise every fault reset restarts the loop on the frozen value and the
+      // axis runs away under the integrating internal model).
+      if (cfg_.stuck_cycles > 0) {
         const bool same = have_last_position_ && sensor_in_.position == last_position_ &&
                           sensor_in_.velocity == last_velocity_ &&
                           sensor_in_.pressure == last_pressure_;
@@ -263,6 +271,22 @@ class Axis {
     return true;
   }
 
+  // SYNC-paced: one cycle for the SYNC frame with this alive counter (its STATUS reports it).
+  constexpr bool cycle_on_sync(std::uint8_t sync_counter, protocol::Payload& out) noexcept {
+    const bool sent = cycle(out);
+    cycle_counter_ = sync_counter;
+    return sent;
+  }
+
+  // The caller's watchdog saw no cycle trigger (SYNC) for far longer than N periods: the data
+  // can no longer be current, whatever the E2E windows last said. Safe state at once.
+  constexpr void time_base_lost() noexcept {
+    if (running_) enter_safe_state(FaultCode::kSensorTimeout);
+    invalid_run_ = cfg_.invalid_cycles_to_safe;
+    valid_run_ = 0;
+    edge_seen_ = false;
+  }
+
   // The heartbeat frame (sent by the caller at its own rate).
   constexpr void make_status(protocol::Payload& out) noexcept {
     protocol::StatusMsg m;
@@ -270,7 +294,9 @@ class Axis {
     status_counter_ = static_cast<std::uint8_t>((status_counter_ + 1u) % protocol::kCounterModulo);
     m.state = state();
     m.fault_code = static_cast<std::uint16_t>(fault_);
-    m.overruns = static_cast<std::uint16_t>(overruns_ > 0xFFFFu ? 0xFFFFu : overruns_);
+    m.overruns = static_cast<std::uint16_t>(
+        overruns_ > protocol::StatusMsg::kOverrunsMax ? protocol::StatusMsg::kOverrunsMax : overruns_);
+    m.cycle_counter = cycle_counter_;
     const std::uint32_t errs = counters_.crc_errors + counters_.wrong_length;
     m.rx_errors = static_cast<std::uint16_t>(errs > 0xFFFFu ? 0xFFFFu : errs);
     protocol::encode(m, out);
@@ -324,8 +350,8 @@ class Axis {
   constexpr void enter_safe_state(FaultCode f) noexcept {
     ctrl_.disable();  // null command from now on, internal model frozen
     running_ = false;
-    fault_ = f;
-    stuck_run_ = 0;
+    last_u_ = Value{};
+    fault_ = f;  // stuck_run_ is kept: a stuck sensor stays implausible until it moves
     edge_seen_ = false;
     ++counters_.safe_state_entries;
   }
@@ -383,6 +409,7 @@ class Axis {
 
   std::uint8_t tx_counter_ = 0;
   std::uint8_t status_counter_ = 0;
+  std::uint8_t cycle_counter_ = 0;  // trigger of the last cycle, reported in STATUS
   AxisCounters counters_{};
   Value last_u_{};
 };

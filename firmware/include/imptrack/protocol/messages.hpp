@@ -138,29 +138,49 @@ struct CommandMsg {
   }
 };
 
-// STATUS (0x701, firmware heartbeat).
+// STATUS (0x701, firmware heartbeat; in SYNC-synchronised operation one per cycle).
 struct StatusMsg {
   static constexpr std::uint32_t kId = 0x701;
   static constexpr std::uint16_t kDataId = 0x0701;
+  static constexpr std::uint16_t kOverrunsMax = 4095;  // 12 bits, saturating
 
   std::uint8_t counter = 0;
   ControllerState state = ControllerState::kInit;
   std::uint16_t fault_code = 0;
   std::uint16_t overruns = 0;
+  // The alive counter of the SYNC (or SENSOR) frame of the cycle this STATUS closes: a time
+  // master pacing the loop by SYNC frames knows which cycle has finished.
+  std::uint8_t cycle_counter = 0;
   std::uint16_t rx_errors = 0;
 
   static constexpr std::uint64_t pack(const StatusMsg& m, std::uint64_t w) noexcept {
     w = put_unsigned(w, 12, 4, static_cast<std::uint8_t>(m.state) & 0xFu);
     w = put_unsigned(w, 16, 16, m.fault_code);
-    w = put_unsigned(w, 32, 16, m.overruns);
+    w = put_unsigned(w, 32, 12, m.overruns > kOverrunsMax ? kOverrunsMax : m.overruns);
+    w = put_unsigned(w, 44, 4, m.cycle_counter & 0xFu);
     return put_unsigned(w, 48, 16, m.rx_errors);
   }
   static constexpr void unpack(std::uint64_t w, StatusMsg& m) noexcept {
     m.state = static_cast<ControllerState>(get_unsigned(w, 12, 4));
     m.fault_code = static_cast<std::uint16_t>(get_unsigned(w, 16, 16));
-    m.overruns = static_cast<std::uint16_t>(get_unsigned(w, 32, 16));
+    m.overruns = static_cast<std::uint16_t>(get_unsigned(w, 32, 12));
+    m.cycle_counter = static_cast<std::uint8_t>(get_unsigned(w, 44, 4));
     m.rx_errors = static_cast<std::uint16_t>(get_unsigned(w, 48, 16));
   }
+};
+
+// SYNC (0x080, time master -> firmware): the cycle trigger when the loop is paced by the bus
+// (in the manner of CANopen SYNC) instead of the firmware's own timer. The SIL fault campaign
+// uses it to run on plant time in a VM that cannot hold 1 kHz deadlines. Carries only the alive
+// counter, equal to the counter of SENSOR(k) of the same cycle.
+struct SyncMsg {
+  static constexpr std::uint32_t kId = 0x080;
+  static constexpr std::uint16_t kDataId = 0x0080;
+
+  std::uint8_t counter = 0;
+
+  static constexpr std::uint64_t pack(const SyncMsg&, std::uint64_t w) noexcept { return w; }
+  static constexpr void unpack(std::uint64_t, SyncMsg&) noexcept {}
 };
 
 // CRC over the data ID (little-endian, not transmitted) and payload bytes 1..7.
