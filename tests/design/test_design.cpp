@@ -402,7 +402,12 @@ TEST(StepIntervals, LowRatesBoundedAndReported) {
   EXPECT_GE(iv[4].components.size(), 2u);
   EXPECT_GT(iv[4].inf_grid, 0.0);
   const long rss1 = peak_rss_kb();
+#if !defined(__SANITIZE_ADDRESS__)  // ASan's shadow memory and quarantine inflate RSS
   EXPECT_LT(rss1 - rss0, 200 * 1024) << "peak RSS grew by " << rss1 - rss0 << " kB";
+#else
+  (void)rss0;
+  (void)rss1;
+#endif
 }
 
 TEST(StepIntervals, ExhaustedBudgetIsNotProvenNotFatal) {
