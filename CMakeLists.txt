@@ -22,6 +22,7 @@ imptrack_install_package()
 
 if(NOT CMAKE_CROSSCOMPILING)
   find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+  add_subdirectory(model)  # imptrack::model: plant models, exact ZOH (design tool, SIL, bench)
   add_subdirectory(sil)
   add_subdirectory(tools)
   if(IMPTRACK_BUILD_TESTS)

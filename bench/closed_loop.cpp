@@ -51,7 +51,7 @@ CtrlD linear_controller() {
   p.u_min = -kNoLimit;
   p.u_max = kNoLimit;
   CtrlD c;
-  if (CtrlD::create(p, c) != imptrack::Status::kOk) throw std::runtime_error("parameters rejected");
+  if (CtrlD::create(p, c) != imptrack::ParamCheck::kOk) throw std::runtime_error("parameters rejected");
   return c;
 }
 

@@ -5,7 +5,7 @@
 //                                         SENSOR decode, E2E, plausibility, step, COMMAND encode
 //   encode/sensor, encode/command         one frame with alive counter and CRC-8
 //   decode_e2e/sensor                     length + CRC check, unpack, E2E receiver check
-//   plant_step                            sil/model DiscretePlant::step (6 states, Eigen)
+//   plant_step                            model/ DiscretePlant::step (6 states, Eigen)
 //
 // Inputs are not synthetic: each benchmark replays kLen consecutive cycles recorded from a real
 // closed loop (the hydraulic plant at the nominal q, 1 kHz, one sample of delay, the generated
@@ -74,7 +74,7 @@ CtrlTrace<V, C> make_ctrl_trace(const imptrack::ControllerParams<V, C, 3, 2>& p,
                                 const Scaling<3, 2>& sc) {
   CtrlTrace<V, C> tr;
   typename CtrlTrace<V, C>::Ctrl ctrl;
-  if (CtrlTrace<V, C>::Ctrl::create(p, ctrl) != imptrack::Status::kOk) return tr;
+  if (CtrlTrace<V, C>::Ctrl::create(p, ctrl) != imptrack::ParamCheck::kOk) return tr;
   auto plant = make_plant();
   const double t_s = plant.period();
   StepInput<V> si{};
@@ -152,7 +152,7 @@ AxisTrace<V, C> make_axis_trace(const imptrack::ControllerParams<V, C, 3, 2>& p,
   using AxisT = typename AxisTrace<V, C>::AxisT;
   AxisTrace<V, C> tr;
   typename AxisT::Ctrl ctrl;
-  if (AxisT::Ctrl::create(p, ctrl) != imptrack::Status::kOk) return tr;
+  if (AxisT::Ctrl::create(p, ctrl) != imptrack::ParamCheck::kOk) return tr;
   AxisT axis(ctrl, AxisT::make_gains(sc), sc);
   auto plant = make_plant();
   const double t_s = plant.period();

@@ -80,7 +80,7 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
         const imptrack::Scaling<3, 2>& scaling, imptrack::sil::OutputFile& stats) {
   using AxisT = imptrack::app::Axis<Value, Coef>;
   typename AxisT::Ctrl ctrl;
-  if (const auto st = AxisT::Ctrl::create(params, ctrl); st != imptrack::Status::kOk) {
+  if (const auto st = AxisT::Ctrl::create(params, ctrl); st != imptrack::ParamCheck::kOk) {
     std::fprintf(stderr, "imptrack-fw-sil: parameters rejected: %s\n", imptrack::to_string(st));
     return imptrack::sil::kExitRunFailed;  // the build's own parameters: not the user's input
   }

@@ -289,9 +289,9 @@ TEST(Header, FixedEqualsConvertParams) {
   using CF = Controller<h::FixedValue, h::FixedCoef, 3, 2>;
   using CD = Controller<double, double, 3, 2>;
   CF c;
-  EXPECT_EQ(CF::create(h::kFixed, c), Status::kOk);
+  EXPECT_EQ(CF::create(h::kFixed, c), ParamCheck::kOk);
   CD cd;
-  EXPECT_EQ(CD::create(h::kDouble, cd), Status::kOk);
+  EXPECT_EQ(CD::create(h::kDouble, cd), ParamCheck::kOk);
 }
 
 TEST(Header, ShortEqualsConvertParams) {
@@ -309,7 +309,7 @@ TEST(Header, ShortEqualsConvertParams) {
   EXPECT_EQ(h::kShort.phi[0][0].unit(), 1);
   EXPECT_NE(h::kShort.phi[0][0].mant(), 0);
   Controller<h::FixedValue, ShortCoef, 3, 2> c;
-  EXPECT_EQ((Controller<h::FixedValue, ShortCoef, 3, 2>::create(h::kShort, c)), Status::kOk);
+  EXPECT_EQ((Controller<h::FixedValue, ShortCoef, 3, 2>::create(h::kShort, c)), ParamCheck::kOk);
 }
 
 namespace {
@@ -399,7 +399,7 @@ TEST(Quantise, SteadyErrorMatchesASimulationOnTheReferencePath) {
   p.u_min = -10.0;
   p.u_max = 10.0;
   Controller<double, double, 3, 2> c;
-  ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c)), Status::kOk);
+  ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c)), ParamCheck::kOk);
   model::LoopSpec spec;
   ASSERT_EQ(qa.steady_error_worst_q.size(), 3u);  // physical q (beta, ktp, kf) of the worst case
   spec.q = model::Q{qa.steady_error_worst_q[0], qa.steady_error_worst_q[1], qa.steady_error_worst_q[2]};
@@ -409,7 +409,7 @@ TEST(Quantise, SteadyErrorMatchesASimulationOnTheReferencePath) {
   spec.q = model::Q{qa0.steady_error_worst_q[0], qa0.steady_error_worst_q[1], qa0.steady_error_worst_q[2]};
   spec.disturbance.amplitude = 0.0;
   Controller<double, double, 3, 2> c0;
-  ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c0)), Status::kOk);
+  ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c0)), ParamCheck::kOk);
   const auto r0 = model::run_closed_loop(c0, spec);
   std::printf("steady error: tool %.6e m, simulation %.6e m (Phi_21 perturbed by 1e-3); without the "
               "disturbance: tool %.6e m, simulation %.6e m\n", qa.steady_error, r.max_abs_error_window,
@@ -422,7 +422,7 @@ TEST(Quantise, SteadyErrorMatchesASimulationOnTheReferencePath) {
   spec.disturbance.amplitude = 1000.0;
   spec.ref_amplitude = 0.0;
   Controller<double, double, 3, 2> c1;
-  ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c1)), Status::kOk);
+  ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c1)), ParamCheck::kOk);
   const auto r1 = model::run_closed_loop(c1, spec);
   std::printf("disturbance only: tool %.6e m, simulation %.6e m\n", qa1.steady_error, r1.max_abs_error_window);
   // Asserted on the reference path only. With the load disturbance the in-process plant's

@@ -14,7 +14,7 @@ void run(const char* name, const ControllerParams<V, C, 3, 2>& p, Conv conv, con
     const auto ss = model::hydraulic_model(v.q);
     model::DiscretePlant plant(ss.a, ss.b, ss.d, ss.c, 1e-3, model::SineDisturbance{});
     Controller<V, C, 3, 2> c;
-    ASSERT_EQ((Controller<V, C, 3, 2>::create(p, c)), Status::kOk);
+    ASSERT_EQ((Controller<V, C, 3, 2>::create(p, c)), ParamCheck::kOk);
     V x0[3] = {conv(0.0, sc.x[0]), conv(0.0, sc.x[1]), conv(0.0, sc.x[2])};
     c.enable(x0, conv(0.0, sc.u));
     double u_prev = 0, tail = 0, peak_u = 0;

@@ -32,7 +32,7 @@ template <typename V, typename C>
 void drive(const std::uint8_t* data, std::size_t size, const Scaling<3, 2>& s) {
   using AxisT = app::Axis<V, C>;
   typename AxisT::Ctrl ctrl;
-  if (AxisT::Ctrl::create(params<V, C>(s), ctrl) != Status::kOk) __builtin_trap();
+  if (AxisT::Ctrl::create(params<V, C>(s), ctrl) != ParamCheck::kOk) __builtin_trap();
   AxisT axis(ctrl, AxisT::make_gains(s), s);
   E2EReceiver rx;
   constexpr std::uint32_t kIds[] = {ReferenceMsg::kId, SensorMsg::kId, CommandMsg::kId,

@@ -150,7 +150,7 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
   using Axis = ih::app::Axis<Value, Coef>;
   Ctl c;
   Ctl bus;
-  if (Ctl::create(params, c) != ih::Status::kOk || Ctl::create(params, bus) != ih::Status::kOk) {
+  if (Ctl::create(params, c) != ih::ParamCheck::kOk || Ctl::create(params, bus) != ih::ParamCheck::kOk) {
     std::cerr << "pil_host: parameters rejected\n";
     return 1;
   }

@@ -2,12 +2,6 @@
 # private network namespace where the kernel has CAN and a small VM where it has not.
 set(IMPTRACK_WITH_VCAN "${PROJECT_SOURCE_DIR}/sil/bus/with-vcan")
 
-# The HAL unit tests live in tests/hal; include them from here until tests/CMakeLists.txt lists
-# "hal" (the folder guards against being added twice).
-if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/../hal/CMakeLists.txt")
-  add_subdirectory("${CMAKE_CURRENT_SOURCE_DIR}/../hal" "${CMAKE_CURRENT_BINARY_DIR}/hal-unit")
-endif()
-
 # hal_vcan_check: the SocketCAN backend against the kernel's vcan and the real candump.
 add_executable(hal_vcan_check hal_vcan_check.cpp)
 target_link_libraries(hal_vcan_check PRIVATE imptrack::hal_socketcan imptrack::hal_posix)
@@ -52,3 +46,20 @@ if(TARGET imptrack-fw-sil AND TARGET imptrack-plant AND TARGET imptrack-timing)
             "${CMAKE_CURRENT_BINARY_DIR}/user-paths.out")
   set_tests_properties(sil_user_paths PROPERTIES RESOURCE_LOCK vcan)
 endif()
+
+# End-to-end SIL runs over a real kernel vcan (a network namespace, or the QEMU VM where the host
+# kernel has no CAN): plant and firmware as separate processes, candump recording. They share
+# the bus machinery and the machine's two cores, so they never run concurrently (RESOURCE_LOCK).
+set(sil_env "IMPTRACK_BIN=${PROJECT_BINARY_DIR}" "IMPTRACK_ROOT=${PROJECT_SOURCE_DIR}")
+foreach(t lockstep_box determinism realtime)
+  imptrack_add_command_test(sil_${t} LABEL sil TIMEOUT 2400
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sil_e2e.sh ${t} ${CMAKE_CURRENT_BINARY_DIR}/out-${t})
+  set_tests_properties(sil_${t} PROPERTIES ENVIRONMENT "${sil_env}" RESOURCE_LOCK vcan)
+endforeach()
+
+# imptrack-timing's consistency checks on the candump log of a real SIL run (the determinism
+# test's first run).
+set_tests_properties(sil_determinism PROPERTIES FIXTURES_SETUP sil_log)
+add_test(NAME timing_real_sil_log COMMAND test_timing_sil_log)
+set_tests_properties(timing_real_sil_log PROPERTIES LABELS "sil;timing" FIXTURES_REQUIRED sil_log
+  ENVIRONMENT "IMPTRACK_SIL_CANDUMP_LOG=${CMAKE_CURRENT_BINARY_DIR}/out-determinism/a/candump.log")

@@ -3,7 +3,7 @@
 
   check_short_sil.py DIR [SETTLE_S]
 
-tests/system/check_sil.py's box checks (every step run and answered, firmware stats, every
+tests/sil/check_sil.py's box checks (every step run and answered, firmware stats, every
 SENSOR and COMMAND in the candump log, each COMMAND echoing its SENSOR's counter, |u| <= 10 V),
 except its tracking bound, which is over the plant's last-10-s window: in a run shorter than
 10 s that window starts at t = 0 and holds the start-up transient (about 1e-4 m in the first
@@ -15,7 +15,7 @@ import glob
 import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "system"))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import check_sil  # noqa: E402
 
 d = sys.argv[1]

@@ -11,7 +11,7 @@
 #      `candump -L -r 16777216 vcan0 | imptrack-timing - --live` ended with Ctrl-C (SIGINT to
 #      the pipeline)
 # The with-vcan runs are short lockstep scenarios (IMPTRACK_USER_PATHS_DURATION s of plant time,
-# default 3; run-sil's is 11 s, see rs_dur) checked by tests/sil/check_short_sil.py (tests/system/check_sil.py's box checks:
+# default 3; run-sil's is 11 s, see rs_dur) checked by tests/sil/check_short_sil.py (tests/sil/check_sil.py's box checks:
 # every step answered, every frame in the candump log, |u| <= 10 V; |e| <= 20 um after the
 # first second) plus the outputs written.
 set -uo pipefail

@@ -12,6 +12,11 @@ imptrack_add_test(test_wide_mul.cpp LABEL unit LIBS imptrack::firmware)
 if(EXISTS "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp")
   imptrack_add_test(test_generated_design.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
 endif()
+# HAL: the fake bus, the SocketCAN backend's error paths and its receive/send machinery over a
+# socketpair (no kernel CAN needed), and the clock.
+imptrack_add_test(test_hal_fake.cpp LABEL unit LIBS imptrack::hal_fake)
+imptrack_add_test(test_hal_socketcan.cpp LABEL unit LIBS imptrack::hal_socketcan)
+imptrack_add_test(test_hal_clock.cpp LABEL unit LIBS imptrack::hal_posix)
 imptrack_add_test(test_axis.cpp LABEL unit LIBS imptrack::firmware)
 target_include_directories(test_axis PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 

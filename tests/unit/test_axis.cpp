@@ -16,7 +16,7 @@ using AxisD = Axis<double, double>;
 AxisD::Ctrl make_controller() {
   const auto p = test::axis_params();
   AxisD::Ctrl c;
-  EXPECT_EQ(AxisD::Ctrl::create(p, c), Status::kOk);
+  EXPECT_EQ(AxisD::Ctrl::create(p, c), ParamCheck::kOk);
   return c;
 }
 

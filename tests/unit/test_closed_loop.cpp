@@ -34,7 +34,7 @@ model::LoopSpec paper_spec() {
 
 TEST(ClosedLoop, DoubleTracksAsymptoticallyToOneNanometre) {
   Controller<double, double, 3, 2> c;
-  ASSERT_EQ((Controller<double, double, 3, 2>::create(paper_params_10khz(), c)), Status::kOk);
+  ASSERT_EQ((Controller<double, double, 3, 2>::create(paper_params_10khz(), c)), ParamCheck::kOk);
   const auto r = model::run_closed_loop(c, paper_spec());
   RecordProperty("max_abs_error_last_10s_m", std::to_string(r.max_abs_error_window));
   std::printf("double: max |e| over the last 10 s = %.3e m, peak |u| = %.3f V\n",
@@ -54,7 +54,7 @@ TEST(ClosedLoop, FloatTracksWithinTheFloatBound) {
   const auto pd = paper_params_10khz();
   const auto pf = convert_params<float, float>(pd, Scaling<3, 2>::identity());
   Controller<float, float, 3, 2> c;
-  ASSERT_EQ((Controller<float, float, 3, 2>::create(pf, c)), Status::kOk);
+  ASSERT_EQ((Controller<float, float, 3, 2>::create(pf, c)), ParamCheck::kOk);
   const auto r = model::run_closed_loop(c, paper_spec());
   RecordProperty("max_abs_error_last_10s_m", std::to_string(r.max_abs_error_window));
   std::printf("float: max |e| over the last 10 s = %.3e m\n", r.max_abs_error_window);
@@ -93,7 +93,7 @@ TEST(ClosedLoop, FixedPointTracksWithinTheStatedBound) {
   const auto s = fixed_scaling();
   const auto pq = convert_params<FixedValue, FixedCoef>(pd, s);
   Controller<FixedValue, FixedCoef, 3, 2> c;
-  ASSERT_EQ((Controller<FixedValue, FixedCoef, 3, 2>::create(pq, c)), Status::kOk);
+  ASSERT_EQ((Controller<FixedValue, FixedCoef, 3, 2>::create(pq, c)), ParamCheck::kOk);
   const auto r = model::run_closed_loop(c, paper_spec(), s);
   RecordProperty("max_abs_error_last_10s_m", std::to_string(r.max_abs_error_window));
   std::printf("fixed Q24/Q29: max |e| over the last 10 s = %.3e m, peak |u| = %.3f V\n",

@@ -35,7 +35,7 @@ Ctrl::Params sample_params() {
 
 TEST(ControllerCreate, AcceptsValidParameters) {
   Ctrl c;
-  EXPECT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  EXPECT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   EXPECT_FALSE(c.enabled());
 }
 
@@ -51,7 +51,7 @@ TEST(ControllerCreate, RejectsNonFiniteCoefficients) {
       if (where == 2) p.c_c[1] = b;
       if (where == 3) p.f2[2] = b;
       Ctrl c;
-      EXPECT_EQ(Ctrl::create(p, c), Status::kNonFiniteCoefficient) << where;
+      EXPECT_EQ(Ctrl::create(p, c), ParamCheck::kNonFiniteCoefficient) << where;
     }
   }
 }
@@ -60,38 +60,38 @@ TEST(ControllerCreate, RejectsNonFiniteAndInvertedLimits) {
   Ctrl c;
   auto p = sample_params();
   p.u_max = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_EQ(Ctrl::create(p, c), Status::kNonFiniteLimit);
+  EXPECT_EQ(Ctrl::create(p, c), ParamCheck::kNonFiniteLimit);
   p = sample_params();
   p.u_min = 10.0;
   p.u_max = -10.0;
-  EXPECT_EQ(Ctrl::create(p, c), Status::kInvertedLimits);
+  EXPECT_EQ(Ctrl::create(p, c), ParamCheck::kInvertedLimits);
   p.u_min = 5.0;
   p.u_max = 5.0;
-  EXPECT_EQ(Ctrl::create(p, c), Status::kInvertedLimits);
+  EXPECT_EQ(Ctrl::create(p, c), ParamCheck::kInvertedLimits);
   p.u_min = 1.0;  // excludes the null command 0
   p.u_max = 5.0;
-  EXPECT_EQ(Ctrl::create(p, c), Status::kInvertedLimits);
+  EXPECT_EQ(Ctrl::create(p, c), ParamCheck::kInvertedLimits);
 }
 
 TEST(ControllerCreate, RejectsZeroOutputMatrix) {
   Ctrl c;
   auto p = sample_params();
   p.c_c[0] = 0.0;
-  EXPECT_EQ(Ctrl::create(p, c), Status::kZeroOutputMatrix);
+  EXPECT_EQ(Ctrl::create(p, c), ParamCheck::kZeroOutputMatrix);
 }
 
 TEST(ControllerCreate, FailedCreateLeavesTargetUntouched) {
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   auto p = sample_params();
   p.gamma[0] = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_NE(Ctrl::create(p, c), Status::kOk);
+  EXPECT_NE(Ctrl::create(p, c), ParamCheck::kOk);
   EXPECT_EQ(c.params().gamma[0], -0.5);
 }
 
 TEST(ControllerSafeState, DisabledControllerOutputsNullAndFreezesModel) {
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   const double x[3] = {0.01, 0.0, 1e5};
   const auto out = c.step(x, 0.01, 0.0);
   EXPECT_EQ(out.u, 0.0);
@@ -111,7 +111,7 @@ TEST(ControllerSafeState, DisabledControllerOutputsNullAndFreezesModel) {
 
 TEST(ControllerEnable, FirstCommandEqualsTheAppliedCommand) {
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   const double x[3] = {0.003, -0.01, 2.0e5};
   for (double held : {0.0, 3.5, -7.25}) {
     c.enable(x, held);
@@ -125,7 +125,7 @@ TEST(ControllerEnable, BumplessInFixedPointWithinOneLsbPerTerm) {
   using FC = Controller<V, C, 3, 2>;
   const auto p = convert_params<V, C>(sample_params(), Scaling<3, 2>::identity());
   FC c;
-  ASSERT_EQ(FC::create(p, c), Status::kOk);
+  ASSERT_EQ(FC::create(p, c), ParamCheck::kOk);
   const V x[3] = {V::from_double(0.003), V::from_double(-0.01), V::from_double(2.0)};
   c.enable(x, V::from_double(1.5));
   const auto out = c.step(x, V::from_double(0.004), V::from_double(0.001));
@@ -135,7 +135,7 @@ TEST(ControllerEnable, BumplessInFixedPointWithinOneLsbPerTerm) {
 
 TEST(ControllerSaturation, ClipsToTheLimits) {
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   const double x0[3] = {0, 0, 0};
   c.enable(x0, 0.0);
   const double far_negative[3] = {-100.0, 0, 0};  // f2[0] = -2: u_lin = +200 V
@@ -151,7 +151,7 @@ TEST(ControllerSaturation, ClipsToTheLimits) {
 
 TEST(ControllerAntiWindup, HoldsTheModelWhileItWouldDeepenSaturation) {
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   const double x0[3] = {0, 0, 0};
   c.enable(x0, 0.0);
   // y far below the reference: e < 0, gamma < 0, so the model pushes v upward while the
@@ -168,7 +168,7 @@ TEST(ControllerAntiWindup, HoldsTheModelWhileItWouldDeepenSaturation) {
 
 TEST(ControllerAntiWindup, KeepsUpdatingWhenTheUpdateLeavesSaturation) {
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   const double x0[3] = {0, 0, 0};
   c.enable(x0, 0.0);
   // Saturated high by state feedback, but e > 0 pulls v down: the update must run.
@@ -184,12 +184,12 @@ TEST(ControllerAntiWindup, WindupFreeRecoveryIsFasterThanWithoutClamping) {
   // twin, then its output clipped by hand): after the episode the clamped controller's model
   // state stays bounded while the unclamped one's grew.
   Ctrl clamped;
-  ASSERT_EQ(Ctrl::create(sample_params(), clamped), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), clamped), ParamCheck::kOk);
   auto wide = sample_params();
   wide.u_min = -1e12;
   wide.u_max = 1e12;
   Ctrl unclamped;
-  ASSERT_EQ(Ctrl::create(wide, unclamped), Status::kOk);
+  ASSERT_EQ(Ctrl::create(wide, unclamped), ParamCheck::kOk);
   const double x0[3] = {0, 0, 0};
   clamped.enable(x0, 0.0);
   unclamped.enable(x0, 0.0);
@@ -206,7 +206,7 @@ TEST(ControllerAntiWindup, WindupFreeRecoveryIsFasterThanWithoutClamping) {
 
 TEST(ControllerReset, ClearsStateAndDisables) {
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(sample_params(), c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(sample_params(), c), ParamCheck::kOk);
   const double x[3] = {0.01, 0, 0};
   c.enable(x, 2.0);
   c.step(x, 0.01, 0.0);

@@ -58,8 +58,8 @@ Comparison compare(const ControllerParams<V, C, N, R>& pq, int steps, double inp
   const auto pd = back_to_double(pq);
   Controller<V, C, N, R> cf;
   Controller<double, double, N, R> cd;
-  EXPECT_EQ((Controller<V, C, N, R>::create(pq, cf)), Status::kOk);
-  EXPECT_EQ((Controller<double, double, N, R>::create(pd, cd)), Status::kOk);
+  EXPECT_EQ((Controller<V, C, N, R>::create(pq, cf)), ParamCheck::kOk);
+  EXPECT_EQ((Controller<double, double, N, R>::create(pd, cd)), ParamCheck::kOk);
   const V xf0[N] = {};
   const double xd0[N] = {};
   cf.enable(xf0, V{});

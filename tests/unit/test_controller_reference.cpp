@@ -61,7 +61,7 @@ void compare_over_random_steps(const ControllerParams<double, double, N, R>& p, 
                                double input_scale, std::mt19937_64& rng, int* saturated_steps) {
   using Ctrl = Controller<double, double, N, R>;
   Ctrl c;
-  ASSERT_EQ(Ctrl::create(p, c), Status::kOk);
+  ASSERT_EQ(Ctrl::create(p, c), ParamCheck::kOk);
   const double x0[N] = {};
   c.enable(x0, 0.0);
   EigenReference<N, R> ref(p);

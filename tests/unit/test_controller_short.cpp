@@ -152,8 +152,8 @@ Comparison compare(ControllerParams<V, ShortCoef, N, R> pq, int steps, const dou
   const auto pd = back_to_double(pq);
   Controller<V, ShortCoef, N, R> cf;
   Controller<double, double, N, R> cd;
-  EXPECT_EQ((Controller<V, ShortCoef, N, R>::create(pq, cf)), Status::kOk);
-  EXPECT_EQ((Controller<double, double, N, R>::create(pd, cd)), Status::kOk);
+  EXPECT_EQ((Controller<V, ShortCoef, N, R>::create(pq, cf)), ParamCheck::kOk);
+  EXPECT_EQ((Controller<double, double, N, R>::create(pd, cd)), ParamCheck::kOk);
   const V xf0[N] = {};
   const double xd0[N] = {};
   cf.enable(xf0, V{});
@@ -323,9 +323,9 @@ TEST(ShortClosedLoop, TracksWithinTheDerivedBoundOfTheQuantisedDoubleLoop) {
     spec.record = true;
     Controller<V, ShortCoef, 3, 2> cs;
     Controller<double, double, 3, 2> cq, ce;
-    ASSERT_EQ((Controller<V, ShortCoef, 3, 2>::create(hp::kShort, cs)), Status::kOk);
-    ASSERT_EQ((Controller<double, double, 3, 2>::create(pdq, cq)), Status::kOk);
-    ASSERT_EQ((Controller<double, double, 3, 2>::create(hp::kDouble, ce)), Status::kOk);
+    ASSERT_EQ((Controller<V, ShortCoef, 3, 2>::create(hp::kShort, cs)), ParamCheck::kOk);
+    ASSERT_EQ((Controller<double, double, 3, 2>::create(pdq, cq)), ParamCheck::kOk);
+    ASSERT_EQ((Controller<double, double, 3, 2>::create(hp::kDouble, ce)), ParamCheck::kOk);
     const auto rs = model::run_closed_loop(cs, spec, s);
     const auto rq = model::run_closed_loop(cq, spec, s);
     const auto re = model::run_closed_loop(ce, spec);
@@ -355,7 +355,7 @@ TEST(ShortClosedLoop, TracksWithBusQuantisationAtEveryVertex) {
   for (const auto& v : model::box_vertices()) scenarios.push_back(v);
   for (const auto& sc : scenarios) {
     Controller<V, ShortCoef, 3, 2> c;
-    ASSERT_EQ((Controller<V, ShortCoef, 3, 2>::create(hp::kShort, c)), Status::kOk);
+    ASSERT_EQ((Controller<V, ShortCoef, 3, 2>::create(hp::kShort, c)), ParamCheck::kOk);
     model::LoopSpec spec;
     spec.q = sc.q;
     spec.rate_hz = hp::kRateHz;

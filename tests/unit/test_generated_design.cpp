@@ -32,7 +32,7 @@ template <typename V, typename C>
 model::LoopResult run(const ControllerParams<V, C, 3, 2>& p, const Scaling<3, 2>& s,
                       const model::Q& q, bool quantise) {
   Controller<V, C, 3, 2> c;
-  EXPECT_EQ((Controller<V, C, 3, 2>::create(p, c)), Status::kOk);
+  EXPECT_EQ((Controller<V, C, 3, 2>::create(p, c)), ParamCheck::kOk);
   model::LoopSpec spec;
   spec.q = q;
   spec.rate_hz = hp::kRateHz;

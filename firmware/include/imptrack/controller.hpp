@@ -26,7 +26,7 @@
 #include <cstddef>
 
 #include "imptrack/arith.hpp"
-#include "imptrack/status.hpp"
+#include "imptrack/param_check.hpp"
 
 namespace imptrack {
 
@@ -63,29 +63,29 @@ class Controller {
   // @retval kNonFiniteLimit        a limit is NaN or infinite
   // @retval kInvertedLimits        u_min >= u_max or 0 outside [u_min, u_max]
   // @retval kZeroOutputMatrix      c_c is zero
-  [[nodiscard]] static constexpr Status create(const Params& p, Controller& out) noexcept {
+  [[nodiscard]] static constexpr ParamCheck create(const Params& p, Controller& out) noexcept {
     for (std::size_t i = 0; i < R; ++i) {
       for (std::size_t j = 0; j < R; ++j) {
-        if (!coef_is_finite(p.phi[i][j])) return Status::kNonFiniteCoefficient;
+        if (!coef_is_finite(p.phi[i][j])) return ParamCheck::kNonFiniteCoefficient;
       }
       if (!coef_is_finite(p.gamma[i]) || !coef_is_finite(p.c_c[i])) {
-        return Status::kNonFiniteCoefficient;
+        return ParamCheck::kNonFiniteCoefficient;
       }
     }
     for (std::size_t j = 0; j < N; ++j) {
-      if (!coef_is_finite(p.f2[j])) return Status::kNonFiniteCoefficient;
+      if (!coef_is_finite(p.f2[j])) return ParamCheck::kNonFiniteCoefficient;
     }
-    if (!A::is_finite(p.u_min) || !A::is_finite(p.u_max)) return Status::kNonFiniteLimit;
+    if (!A::is_finite(p.u_min) || !A::is_finite(p.u_max)) return ParamCheck::kNonFiniteLimit;
     if (!(p.u_min < p.u_max) || p.u_min > Value{} || p.u_max < Value{}) {
-      return Status::kInvertedLimits;
+      return ParamCheck::kInvertedLimits;
     }
     std::size_t pivot = 0;
     for (std::size_t i = 1; i < R; ++i) {
       if (abs_(p.c_c[i]) > abs_(p.c_c[pivot])) pivot = i;
     }
-    if (p.c_c[pivot] == Coef{}) return Status::kZeroOutputMatrix;
+    if (p.c_c[pivot] == Coef{}) return ParamCheck::kZeroOutputMatrix;
     out = Controller(p, pivot);
-    return Status::kOk;
+    return ParamCheck::kOk;
   }
 
   constexpr Controller() noexcept = default;

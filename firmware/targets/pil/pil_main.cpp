@@ -80,12 +80,12 @@ constexpr Axis::Gains kGains = Axis::make_gains(kScaling);
 // start-up code, which on the FPU-less target would pull in the soft-double library.
 constexpr Ctl make_bus_controller() {
   Ctl c;
-  if (Ctl::create(kParams, c) != ih::Status::kOk) return Ctl{};
+  if (Ctl::create(kParams, c) != ih::ParamCheck::kOk) return Ctl{};
   return c;
 }
 constexpr bool bus_params_ok() {
   Ctl c;
-  return Ctl::create(kParams, c) == ih::Status::kOk;
+  return Ctl::create(kParams, c) == ih::ParamCheck::kOk;
 }
 static_assert(bus_params_ok(), "controller parameters rejected by Controller::create");
 
@@ -223,7 +223,7 @@ int main() {
       h.value_frac != kValueFrac || h.coef_frac != kCoefFrac) {
     fail("input was generated for another scalar type or order");
   }
-  if (Ctl::create(kParams, g_controller) != ih::Status::kOk) fail("parameters rejected");
+  if (Ctl::create(kParams, g_controller) != ih::ParamCheck::kOk) fail("parameters rejected");
 #if defined(IMPTRACK_PIL_SHORT)
   if (!mac_self_test()) fail("multiply-accumulate self-test");
 #endif

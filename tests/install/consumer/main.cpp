@@ -20,12 +20,12 @@ using Ctl = Axis::Ctrl;
 
 constexpr Ctl make_controller() {
   Ctl c;
-  if (Ctl::create(P::kFloat, c) != ih::Status::kOk) return Ctl{};
+  if (Ctl::create(P::kFloat, c) != ih::ParamCheck::kOk) return Ctl{};
   return c;
 }
 constexpr bool params_ok() {
   Ctl c;
-  return Ctl::create(P::kFloat, c) == ih::Status::kOk;
+  return Ctl::create(P::kFloat, c) == ih::ParamCheck::kOk;
 }
 static_assert(params_ok(), "generated parameters rejected by Controller::create");
 
