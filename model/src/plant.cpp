@@ -35,6 +35,7 @@ void DiscretePlant::reset(const Eigen::VectorXd& x0) {
   x_ = x0;
   z_ = Eigen::Vector3d(0.0, 1.0, 1.0);  // sin(0), cos(0), 1
   xz_.resize(x_.size() + 3);
+  next_.resize(x_.size() + 3);
   k_ = 0;
 }
 
@@ -42,9 +43,13 @@ void DiscretePlant::step(double u) {
   const Eigen::Index n = x_.size();
   xz_.head(n) = x_;
   xz_.tail(3) = z_;
-  const Eigen::VectorXd next = phi_ * xz_ + gamma_ * u;
-  x_ = next.head(n);
-  z_ = next.tail(3);
+  // Product first, then the input column: the same operations in the same order as
+  // phi_ * xz_ + gamma_ * u, so the trajectory is bit for bit what it was, without the
+  // temporary vector that expression allocates on every step.
+  next_.noalias() = phi_ * xz_;
+  next_ += gamma_ * u;
+  x_ = next_.head(n);
+  z_ = next_.tail(3);
   ++k_;
 }
 

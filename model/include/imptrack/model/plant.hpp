@@ -45,6 +45,7 @@ class DiscretePlant {
   Eigen::VectorXd x_;      // plant state
   Eigen::VectorXd z_;      // exosystem state
   Eigen::VectorXd xz_;     // scratch [x; z]
+  Eigen::VectorXd next_;   // scratch: the next [x; z], so a step allocates nothing
   SineDisturbance w_;
   double t_s_;
   long k_ = 0;
