@@ -1,6 +1,6 @@
 # sil/: the plant process, the SIL firmware application, the fault proxy and the vcan machinery
 # (bus/). The models they simulate are the top-level model/ library.
-add_subdirectory(common)  # imptrack::sil_cli: option checks, exit codes, output files
+add_subdirectory(common)  # imptrack::sil_cli (option checks, output files), imptrack::sil_runtime
 add_subdirectory(plant)
 add_subdirectory(fault-proxy)  # the fault-injection gateway (tests/fault)
 if(EXISTS "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp")

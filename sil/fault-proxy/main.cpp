@@ -64,6 +64,7 @@
 #include "imptrack/hal/socketcan.hpp"
 #include "imptrack/protocol/messages.hpp"
 #include "imptrack/sil/cli.hpp"
+#include "imptrack/sil/runtime.hpp"
 
 namespace {
 
@@ -248,6 +249,7 @@ int main(int argc, char** argv) {
   bool range = false;
 
   using imptrack::sil::with_range;
+  imptrack::sil::LaunchOptions launch;
   CLI::App app{"imptrack fault-injecting CAN gateway (plant bus A <-> firmware bus B)"};
   app.add_option("--plant-bus", bus_a, "side A: the plant's interface")->capture_default_str();
   app.add_option("--fw-bus", bus_b, "side B: the firmware's interface (not side A's)")
@@ -294,6 +296,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--json", json_path,
                  "write what was injected as JSON (as PATH.partial, renamed at exit)");
+  launch.add_to(app);
   kCheck.parse(app, argc, argv);
   range = ro->count() > 0;
   kCheck.interface("--plant-bus", bus_a);
@@ -322,6 +325,7 @@ int main(int argc, char** argv) {
   if (range) kCheck.real("--range-sensor", range_pos, lim::kRangeSensor);
   if (stuck && range) usage_error("--stuck-sensor and --range-sensor exclude each other");
   if (flood_plant_time && !(flood_factor > 0)) usage_error("--flood-plant-time needs --flood-factor");
+  launch.check(kCheck);
 
   std::vector<Rule> drops, bursts, dups, flips;
   for (const auto& s : drop_specs) drops.push_back(parse_prob_rule(s, "--drop"));
@@ -335,6 +339,7 @@ int main(int argc, char** argv) {
 
   std::signal(SIGTERM, on_signal);
   std::signal(SIGINT, on_signal);
+  const imptrack::sil::RealtimeReport realtime = launch.apply_realtime("imptrack-fault-proxy");
 
   hal::SocketCanPort port[2];
   const std::string names[2] = {bus_a, bus_b};
@@ -350,6 +355,7 @@ int main(int argc, char** argv) {
       return imptrack::sil::kExitBus;
     }
   }
+  launch.signal_ready("imptrack-fault-proxy");  // both ports open: forwarding starts now
 
   Counts total[2];
   std::map<std::uint32_t, Counts> per_id[2];
@@ -655,6 +661,7 @@ int main(int argc, char** argv) {
   if (stuck_event.frames > 0) evs.push_back(ev_json(stuck_event));
   if (range_event.frames > 0) evs.push_back(ev_json(range_event));
   j["events"] = evs;
+  j["realtime"] = imptrack::sil::to_json(realtime);
   int rc = imptrack::sil::kExitOk;
   if (json_out.is_open() && !imptrack::sil::write_and_commit(json_out, j.dump(2) + "\n", err)) {
     std::fprintf(stderr, "imptrack-fault-proxy: --json: %s\n", err.c_str());

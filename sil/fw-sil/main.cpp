@@ -38,6 +38,7 @@
 #include "imptrack/hal/socketcan.hpp"
 #include "imptrack/params/hydraulic_1khz.hpp"
 #include "imptrack/sil/cli.hpp"
+#include "imptrack/sil/runtime.hpp"
 
 namespace {
 
@@ -77,7 +78,8 @@ bool send_payload(hal::SocketCanPort& port, std::uint32_t id, const imptrack::pr
 
 template <typename Value, typename Coef>
 int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>& params,
-        const imptrack::Scaling<3, 2>& scaling, imptrack::sil::OutputFile& stats) {
+        const imptrack::Scaling<3, 2>& scaling, imptrack::sil::OutputFile& stats,
+        imptrack::sil::LaunchOptions& launch, const imptrack::sil::RealtimeReport& realtime) {
   using AxisT = imptrack::app::Axis<Value, Coef>;
   typename AxisT::Ctrl ctrl;
   if (const auto st = AxisT::Ctrl::create(params, ctrl); st != imptrack::ParamCheck::kOk) {
@@ -117,6 +119,7 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
     axis.make_status(st);
     send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
   }
+  launch.signal_ready("imptrack-fw-sil");  // port open, boot-up sent: the loop starts now
   auto heartbeat = [&] {
     if (opt.status_every > 0 && cycles % static_cast<std::uint64_t>(opt.status_every) == 0) {
       imptrack::protocol::Payload st{};
@@ -326,7 +329,8 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
                       {"rx_errors", rx_errors},
                       {"error_frames", error_frames},
                       {"kernel_drops", port.stats().rx_kernel_drops},
-                      {"tx_retries", port.stats().tx_retries}};
+                      {"tx_retries", port.stats().tx_retries},
+                      {"realtime", imptrack::sil::to_json(realtime)}};
   std::fprintf(stderr, "imptrack-fw-sil: %s\n", j.dump().c_str());
   std::string err;
   if (stats.is_open() && !imptrack::sil::write_and_commit(stats, j.dump(2) + "\n", err)) {
@@ -375,6 +379,7 @@ int main(int argc, char** argv) {
   using imptrack::sil::with_range;
   const imptrack::sil::Checker ck("imptrack-fw-sil");
   Options opt;
+  imptrack::sil::LaunchOptions launch;
   CLI::App app{"imptrack firmware application on SocketCAN (SIL)"};
   app.add_option("--bus", opt.bus, "CAN interface")->capture_default_str();
   app.add_option("--arith", opt.arith, "controller scalar type")
@@ -408,17 +413,20 @@ int main(int argc, char** argv) {
   app.add_option("--status-every", opt.status_every,
                  with_range("cycles between STATUS frames (0: none)", lim::kStatusEvery))
       ->capture_default_str();
+  launch.add_to(app);
   ck.parse(app, argc, argv);
   validate(opt, app, ck);
+  launch.check(ck);
   // The stats file is created now: an unwritable path is bad input, found before the bus.
   imptrack::sil::OutputFile stats;
   std::string err;
   if (!opt.stats_path.empty() && !stats.open(opt.stats_path, err)) ck.usage("--stats: " + err);
   std::signal(SIGTERM, on_signal);
   std::signal(SIGINT, on_signal);
+  const imptrack::sil::RealtimeReport realtime = launch.apply_realtime("imptrack-fw-sil");
 
   const auto identity = imptrack::Scaling<3, 2>::identity();
-  if (opt.arith == "double") return run(opt, hp::kDouble, identity, stats);
-  if (opt.arith == "float") return run(opt, hp::kFloat, identity, stats);
-  return run(opt, hp::kFixed, hp::kFixedScaling, stats);
+  if (opt.arith == "double") return run(opt, hp::kDouble, identity, stats, launch, realtime);
+  if (opt.arith == "float") return run(opt, hp::kFloat, identity, stats, launch, realtime);
+  return run(opt, hp::kFixed, hp::kFixedScaling, stats, launch, realtime);
 }

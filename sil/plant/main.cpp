@@ -30,6 +30,7 @@
 #include "imptrack/model/plant.hpp"
 #include "imptrack/protocol/messages.hpp"
 #include "imptrack/sil/cli.hpp"
+#include "imptrack/sil/runtime.hpp"
 
 namespace {
 
@@ -86,11 +87,7 @@ std::vector<double> parse_list(const std::string& text, std::size_t n, const cha
 }
 
 bool send(hal::SocketCanPort& port, std::uint32_t id, const proto::Payload& p) {
-  hal::CanFrame f;
-  f.id = id;
-  f.len = proto::kFrameLen;
-  std::memcpy(f.data.data(), p, proto::kFrameLen);
-  return port.send(f).ok();
+  return imptrack::sil::send_payload(port, id, p);
 }
 
 struct Stats {
@@ -209,6 +206,7 @@ int run(int argc, char** argv) {
   using imptrack::sil::with_range;
   const imptrack::sil::Checker ck("imptrack-plant");
   Options o;
+  imptrack::sil::LaunchOptions launch;
   CLI::App app{"imptrack plant node: hydraulic actuator model on a CAN bus"};
   app.add_option("--bus", o.bus, "CAN interface")->capture_default_str();
   app.add_option("--scenario", o.scenario, "min | nominal | max | v0..v7 (box vertices)")
@@ -300,6 +298,7 @@ int run(int argc, char** argv) {
                  "print scenarios as NAME=beta,ktp,kf lines and exit: paper | vertices | min | "
                  "nominal | max | v0..v7, comma-separated, or random:N:SEED (N in [1, 1e6], "
                  "uniform over the box, deterministic)");
+  launch.add_to(app);
   ck.parse(app, argc, argv);
 
   if (!list_spec.empty()) {
@@ -336,6 +335,7 @@ int run(int argc, char** argv) {
   }
 
   validate(o, app, ck);
+  launch.check(ck);
   model::Q q{};
   if (!o.q_text.empty()) {
     const auto v = parse_list(o.q_text, 3, "--q", ck);
@@ -376,13 +376,10 @@ int run(int argc, char** argv) {
   const int sub = o.realtime ? o.substeps : 1;
   model::DiscretePlant plant(ss.a, ss.b, ss.d, ss.c, t_s / sub, dist);
 
+  const imptrack::sil::RealtimeReport realtime = launch.apply_realtime("imptrack-plant");
   hal::SocketCanPort port;
-  hal::CanConfig cfg;
-  cfg.interface = o.bus.c_str();
-  cfg.rcvbuf_bytes = 1 << 20;
-  if (const hal::Status st = port.open(cfg); !st.ok()) {
-    std::fprintf(stderr, "imptrack-plant: cannot open %s: %s (%s, errno %d %s)\n", o.bus.c_str(),
-                 hal::to_string(st.code), st.op, st.sys_errno, std::strerror(st.sys_errno));
+  if (!imptrack::sil::open_can_port(port, imptrack::sil::can_config(o.bus.c_str()),
+                                    "imptrack-plant")) {
     return imptrack::sil::kExitBus;
   }
 
@@ -451,6 +448,7 @@ int run(int argc, char** argv) {
     if (o.on_command_loss == "zero") u_applied = 0.0;
   };
 
+  launch.signal_ready("imptrack-plant");  // port open: the loop (first the firmware's boot-up) starts
   std::string failure;  // why the run failed (empty: it did not)
   if (o.wait_firmware_s > 0) {
     // The firmware announces itself with a STATUS frame when its port is open (like a CANopen
@@ -665,7 +663,8 @@ int run(int argc, char** argv) {
       {"command_loss_events", st.command_loss_events},
       {"fw_fault_commands", st.fw_fault_commands},
       {"kernel_drops", port.stats().rx_kernel_drops},
-      {"grid_overruns", grid_overruns}};
+      {"grid_overruns", grid_overruns},
+      {"realtime", imptrack::sil::to_json(realtime)}};
   if (failure.empty() && st.steps != steps) failure = "ran " + std::to_string(st.steps) + " of " + std::to_string(steps) + " steps";
   j["status"] = failure.empty() ? "ok" : "failed";
   if (!failure.empty()) j["reason"] = failure;

@@ -42,7 +42,7 @@ class Runner:
             return {"--stats": os.path.join(d, "stats.json")}
         return {"--json": os.path.join(d, "proxy.json")}
 
-    def run(self, prog, args, rc=2, want=(), outputs=True, timeout=20):
+    def run(self, prog, args, rc=2, want=(), outputs=True, timeout=20, pass_fds=()):
         """Run one case; `want` are substrings the single stderr line must contain."""
         self.n += 1
         d = os.path.join(self.work, f"case{self.n}")
@@ -56,7 +56,8 @@ class Runner:
         cmd = [self.bins[prog]] + list(args) + extra
         label = " ".join([self.names[prog]] + list(args))
         try:
-            p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                               pass_fds=pass_fds)
         except subprocess.TimeoutExpired:
             check(False, f"{label}: still running after {timeout} s (a hang)")
             return None
@@ -135,6 +136,21 @@ def out_of_range(r):
     r.run("proxy", ["--burst", "a2b:0x101:-1:5"], want=["--burst T", rng])
     r.run("proxy", ["--duplicate", "a2b:0x101:2"], want=["--duplicate P", "[0, 1]"])
     r.run("proxy", ["--jitter-us", "-3"], want=["--jitter-us", rng])
+    launch_out_of_range(r)
+
+
+def launch_out_of_range(r):
+    """The launch options every program shares (sil/common runtime): SCHED_FIFO priority 1..99,
+    a ready fd that is inherited, open and not stdin/stdout/stderr."""
+    for prog in ("plant", "fw", "proxy"):
+        for v in ("0", "100", "-1"):
+            r.run(prog, ["--sched-fifo", v],
+                  want=["--sched-fifo must be an integer in [1, 99]", "got " + v])
+        for v in ("1", "2", "-3"):
+            r.run(prog, ["--ready-fd", v],
+                  want=["--ready-fd must be an integer in [3, 2147483647]", "got " + v])
+        # subprocess closes every descriptor above 2 that is not passed: 9 is not open there.
+        r.run(prog, ["--ready-fd", "9"], want=["--ready-fd 9 is not an open file descriptor"])
 
 
 def counts(r):
@@ -189,6 +205,9 @@ def usage(r):
     r.run("fw", ["--arith", "int"], want=["--arith"])
     r.run("proxy", ["--drop", "x2y:0x101:0.1"], want=["--drop", "direction"])
     r.run("proxy", ["--bitflip", "a2b:0x101"], want=["--bitflip wants DIR:ID:P"])
+    for prog in ("plant", "fw", "proxy"):
+        r.run(prog, ["--sched-fifo", "x"], want=["--sched-fifo", "x"])
+        r.run(prog, ["--ready-fd", "x"], want=["--ready-fd", "x"])
 
 
 def help_text(r):
@@ -225,6 +244,22 @@ def bus_unavailable(r):
     r.run("fw", ["--bus", "nosuch0"], rc=125, want=["cannot open nosuch0"])
     r.run("proxy", ["--plant-bus", "nosuch0", "--fw-bus", "nosuch1"], rc=125,
           want=["cannot open nosuch0"])
+    # The ready line means "port(s) open": a program whose bus cannot be opened never writes it,
+    # and the launcher sees EOF (the descriptor closed at exit) instead.
+    for prog, args in (("plant", ["--bus", "nosuch0"]), ("fw", ["--bus", "nosuch0"]),
+                       ("proxy", ["--plant-bus", "nosuch0", "--fw-bus", "nosuch1"])):
+        rd, wr = os.pipe()
+        try:
+            r.run(prog, args + ["--ready-fd", str(wr)], rc=125, want=["cannot open nosuch0"],
+                  pass_fds=(wr,))
+            os.close(wr)
+            wr = -1
+            got = os.read(rd, 64)
+            check(got == b"", f"{prog} --ready-fd on a bus that cannot be opened wrote {got!r}")
+        finally:
+            os.close(rd)
+            if wr >= 0:
+                os.close(wr)
 
 
 CASES = {"nonfinite": nonfinite, "out_of_range": out_of_range, "counts": counts,
