@@ -44,3 +44,8 @@ imptrack_add_command_test(run_sil_bad_input LABEL unit TIMEOUT 300
 if(TARGET imptrack_sil_runtime)
   imptrack_add_test(test_sil_runtime.cpp LABEL unit LIBS imptrack::sil_runtime imptrack::hal_fake)
 endif()
+# imptrack-plant's loop on the in-process fake bus (the loop is generic over hal::CanPort).
+if(TARGET imptrack_plant_parts)
+  imptrack_add_test(test_sil_runtime_plant_loop.cpp LABEL unit
+    LIBS imptrack::plant_parts imptrack::hal_fake)
+endif()

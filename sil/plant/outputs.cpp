@@ -1,0 +1,80 @@
+// imptrack-plant's outputs (outputs.hpp).
+#include "outputs.hpp"
+
+#include <cmath>
+
+namespace imptrack::plant {
+
+void write_csv_header(std::FILE* f) {
+  std::fprintf(f, "k,t_s,y_r_m,x_p_m,v_p_mps,p_l_pa,f_l_n,u_cmd_v,u_applied_v,e_m\n");
+}
+
+void write_csv_row(std::FILE* f, const CsvRow& r, bool with_u_cmd) {
+  if (with_u_cmd) {
+    std::fprintf(f, "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%.6f,%.6f,%.9e\n", r.k, r.t_s, r.y_r, r.x_p,
+                 r.v_p, r.p_l, r.f_l, r.u_cmd, r.u_applied, r.e);
+  } else {
+    std::fprintf(f, "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%s,%.6f,%.9e\n", r.k, r.t_s, r.y_r, r.x_p,
+                 r.v_p, r.p_l, r.f_l, "nan", r.u_applied, r.e);
+  }
+}
+
+nlohmann::json summary_json(const RunInfo& run, const Stats& st, std::uint32_t kernel_drops,
+                            std::int64_t grid_overruns,
+                            const imptrack::sil::RealtimeReport& realtime,
+                            const std::string& failure) {
+  const double rms =
+      st.n_window > 0 ? std::sqrt(st.sum_sq_window / static_cast<double>(st.n_window)) : 0.0;
+  nlohmann::json j = {
+      {"name", run.name},
+      {"q", {{"beta", run.q.beta}, {"ktp", run.q.ktp}, {"kf", run.q.kf}}},
+      {"mode", run.mode},
+      {"rate_hz", run.rate_hz},
+      {"time_scale", run.time_scale},
+      {"delay_samples", run.delay_samples},
+      {"steps", st.steps},
+      {"steps_requested", run.steps_requested},
+      {"max_abs_error_m_last_10s", st.max_abs_error_window},
+      {"rms_error_m_last_10s", rms},
+      {"peak_abs_voltage_v", st.peak_abs_u},
+      {"sensor_frames", st.sensor_frames},
+      {"command_frames", st.command_frames},
+      {"commands_matched", st.commands_matched},
+      {"commands_unmatched", st.commands_unmatched},
+      {"command_bad_frames", st.command_bad},
+      {"foreign_frames", st.foreign_frames},
+      {"command_timeouts", st.timeouts},
+      {"cycle_timeouts", st.cycle_timeouts},
+      {"status_bad_frames", st.status_bad},
+      {"send_failures", st.send_failures},
+      {"fault_resets", st.fault_resets},
+      {"command_loss_events", st.command_loss_events},
+      {"fw_fault_commands", st.fw_fault_commands},
+      {"kernel_drops", kernel_drops},
+      {"grid_overruns", grid_overruns},
+      {"realtime", imptrack::sil::to_json(realtime)}};
+  j["status"] = failure.empty() ? "ok" : "failed";
+  if (!failure.empty()) j["reason"] = failure;
+  return j;
+}
+
+int commit_outputs(imptrack::sil::OutputFile& csv, imptrack::sil::OutputFile& summary,
+                   const nlohmann::json& j, bool failed) {
+  int rc = failed ? imptrack::sil::kExitRunFailed : imptrack::sil::kExitOk;
+  std::string err;
+  if (csv.is_open()) {
+    if (failed) {
+      csv.discard();
+    } else if (!csv.commit(err)) {
+      std::fprintf(stderr, "imptrack-plant: --csv: %s\n", err.c_str());
+      rc = imptrack::sil::kExitRunFailed;
+    }
+  }
+  if (summary.is_open() && !imptrack::sil::write_and_commit(summary, j.dump(2) + "\n", err)) {
+    std::fprintf(stderr, "imptrack-plant: --summary: %s\n", err.c_str());
+    rc = imptrack::sil::kExitRunFailed;
+  }
+  return rc;
+}
+
+}  // namespace imptrack::plant

@@ -1,0 +1,130 @@
+// imptrack-plant's loop (sil/plant/loop.hpp) is generic over the CAN port: here it runs on the
+// in-process fake bus, with the firmware's COMMAND frames queued in advance, in lockstep. The
+// loop must send REFERENCE(k) and SENSOR(k) per cycle, match COMMAND(k) by its counter, apply it
+// (delay 0) to the exact plant, write one CSV row per cycle, and fail naming the first step
+// whose COMMAND is missing.
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "imptrack/hal/fake_can.hpp"
+#include "imptrack/model/hydraulic.hpp"
+#include "imptrack/model/plant.hpp"
+#include "loop.hpp"
+
+namespace {
+
+namespace hal = imptrack::hal;
+namespace model = imptrack::model;
+namespace proto = imptrack::protocol;
+using hal::fake::FakeCanBus;
+using hal::fake::FakeCanPort;
+
+constexpr long kSteps = 40;
+constexpr double kRate = 1000.0;
+
+model::DiscretePlant nominal_plant() {
+  const model::StateSpace ss = model::hydraulic_model(model::named_scenarios("nominal")[0].q);
+  return model::DiscretePlant(ss.a, ss.b, ss.d, ss.c, 1.0 / kRate, {1000.0, 0.2, 0.0});
+}
+
+imptrack::plant::LoopConfig lockstep_config(long steps) {
+  imptrack::plant::LoopConfig cfg;
+  cfg.mode = imptrack::plant::Mode::kLockstep;
+  cfg.bus = "vcan0";
+  cfg.rate_hz = kRate;
+  cfg.steps = steps;
+  cfg.window_start = 0;
+  cfg.delay = 0;
+  cfg.command_timeout_s = 1e-3;  // the fake bus answers "nothing queued" at once anyway
+  cfg.wait_firmware_s = 0;
+  return cfg;
+}
+
+// COMMAND(k) for k in [0, n), 0.1 V each, queued at the plant's port.
+void queue_commands(FakeCanPort& fw, long n) {
+  for (long k = 0; k < n; ++k) {
+    proto::CommandMsg c;
+    c.counter = static_cast<std::uint8_t>(k % proto::kCounterModulo);
+    c.sensor_counter = c.counter;
+    c.valve_voltage = proto::CommandMsg::kValveVoltage.to_raw(0.1);
+    c.state = proto::ControllerState::kRunning;
+    proto::Payload p{};
+    proto::encode(c, p);
+    ASSERT_TRUE(imptrack::sil::send_payload(fw, proto::CommandMsg::kId, p));
+  }
+}
+
+long count_lines(std::FILE* f) {
+  std::rewind(f);
+  long n = 0;
+  for (int ch; (ch = std::fgetc(f)) != EOF;) n += ch == '\n';
+  return n;
+}
+
+TEST(PlantLoopOnFakeBus, LockstepMatchesEachCommandAndStepsThePlant) {
+  FakeCanBus bus("vcan0", 4 * kSteps);
+  FakeCanPort plant_port, fw;
+  hal::CanConfig cfg;
+  ASSERT_TRUE(plant_port.open(bus, cfg).ok());
+  ASSERT_TRUE(fw.open(bus, cfg).ok());
+  queue_commands(fw, kSteps);
+
+  model::DiscretePlant dp = nominal_plant();
+  std::FILE* csv = std::tmpfile();
+  ASSERT_NE(csv, nullptr);
+  imptrack::plant::PlantLoop<FakeCanPort> loop(lockstep_config(kSteps), plant_port, dp, csv);
+  const imptrack::plant::LoopResult r = loop.run();
+
+  EXPECT_EQ(r.failure, "");
+  EXPECT_EQ(r.stats.steps, kSteps);
+  EXPECT_EQ(r.stats.commands_matched, kSteps);
+  EXPECT_EQ(r.stats.commands_unmatched, 0);
+  EXPECT_EQ(r.stats.sensor_frames, kSteps);
+  EXPECT_EQ(r.stats.send_failures, 0);
+  EXPECT_EQ(r.stats.n_window, kSteps);
+  EXPECT_DOUBLE_EQ(r.stats.peak_abs_u, proto::CommandMsg::kValveVoltage.to_physical(
+                                           proto::CommandMsg::kValveVoltage.to_raw(0.1)));
+  EXPECT_EQ(count_lines(csv), kSteps);
+  std::fclose(csv);
+
+  // The plant saw the command of every cycle: the same plant stepped by hand ends equal.
+  model::DiscretePlant ref = nominal_plant();
+  const double u = proto::CommandMsg::kValveVoltage.to_physical(
+      proto::CommandMsg::kValveVoltage.to_raw(0.1));
+  for (long k = 0; k < kSteps; ++k) ref.step(u);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(dp.x()(i), ref.x()(i)) << i;
+
+  // On the bus: REFERENCE(k) then SENSOR(k), counters 0, 1, ... modulo 16.
+  for (long k = 0; k < kSteps; ++k) {
+    for (std::uint32_t id : {proto::ReferenceMsg::kId, proto::SensorMsg::kId}) {
+      hal::CanFrame f;
+      hal::RxInfo info;
+      ASSERT_TRUE(fw.receive(f, info, 0).ok()) << k;
+      ASSERT_EQ(f.id, id) << k;
+      if (id == proto::SensorMsg::kId) {
+        proto::SensorMsg s;
+        ASSERT_EQ(proto::decode(f.data.data(), f.len, s), proto::DecodeError::kOk);
+        EXPECT_EQ(s.counter, k % proto::kCounterModulo);
+      }
+    }
+  }
+}
+
+TEST(PlantLoopOnFakeBus, LockstepFailsAtTheFirstMissingCommand) {
+  FakeCanBus bus("vcan0", 4 * kSteps);
+  FakeCanPort plant_port, fw;
+  hal::CanConfig cfg;
+  ASSERT_TRUE(plant_port.open(bus, cfg).ok());
+  ASSERT_TRUE(fw.open(bus, cfg).ok());
+  queue_commands(fw, 5);
+  model::DiscretePlant dp = nominal_plant();
+  imptrack::plant::PlantLoop<FakeCanPort> loop(lockstep_config(kSteps), plant_port, dp, nullptr);
+  const imptrack::plant::LoopResult r = loop.run();
+  EXPECT_EQ(r.stats.steps, 5);
+  EXPECT_EQ(r.stats.timeouts, 1);
+  EXPECT_EQ(r.failure, "COMMAND for step 5 not received within 0.0 s");
+}
+
+}  // namespace
