@@ -147,10 +147,37 @@ class Axis {
     apply(supervisor_.update(in), sample);
 
     // 4. step and encode: every new sample is answered, except in a tolerated gap while running
-    // (the valve holds the last command).
+    // (the valve holds the last command). Written out here, not in a member function of its
+    // own: GCC kept that one out of line in the PIL images (tools/mcu-report: +56 B of cycle
+    // stack on the Cortex-M0+, +9 instructions per full cycle on the Cortex-M4F).
     if (!new_sample) return false;
     if (!usable && supervisor_.running()) return false;
-    return step_and_encode(sample, out);
+    protocol::CommandMsg c;
+    c.sensor_counter = sample.counter;
+    if (supervisor_.running()) {
+      const protocol::ReferenceMsg& ref = reference_.held();
+      Value x[kN];
+      to_values(sample, x);
+      if (ref.counter != sample.counter) ++counters_.reference_stale;
+      const auto r = ctrl_.step(x, pos_to_y_(sample.position), gains_.y(ref.position_ref));
+      if (r.saturated) ++counters_.saturated;
+      c.valve_voltage = gains_.u(r.u);
+      c.im_contribution = gains_.u(r.v);
+      c.state = protocol::ControllerState::kRunning;
+      c.saturated = r.saturated;
+      c.aw_held = r.held;
+      last_u_ = r.u;
+    } else {
+      c.valve_voltage = 0;  // safe state: the null command
+      c.im_contribution = 0;
+      c.state = state();
+      last_u_ = Value{};
+    }
+    c.counter = tx_counter_;
+    tx_counter_ = static_cast<std::uint8_t>((tx_counter_ + 1u) % protocol::kCounterModulo);
+    protocol::encode(c, out);
+    ++counters_.commands;
+    return true;
   }
 
   // SYNC-paced: one cycle for the SYNC frame with this alive counter (its STATUS reports it).
@@ -225,36 +252,6 @@ class Axis {
         break;
       }
     }
-  }
-
-  constexpr bool step_and_encode(const protocol::SensorMsg& sample, protocol::Payload& out) noexcept {
-    using namespace protocol;
-    CommandMsg c;
-    c.sensor_counter = sample.counter;
-    if (supervisor_.running()) {
-      const ReferenceMsg& ref = reference_.held();
-      Value x[kN];
-      to_values(sample, x);
-      if (ref.counter != sample.counter) ++counters_.reference_stale;
-      const auto r = ctrl_.step(x, pos_to_y_(sample.position), gains_.y(ref.position_ref));
-      if (r.saturated) ++counters_.saturated;
-      c.valve_voltage = gains_.u(r.u);
-      c.im_contribution = gains_.u(r.v);
-      c.state = ControllerState::kRunning;
-      c.saturated = r.saturated;
-      c.aw_held = r.held;
-      last_u_ = r.u;
-    } else {
-      c.valve_voltage = 0;  // safe state: the null command
-      c.im_contribution = 0;
-      c.state = state();
-      last_u_ = Value{};
-    }
-    c.counter = tx_counter_;
-    tx_counter_ = static_cast<std::uint8_t>((tx_counter_ + 1u) % kCounterModulo);
-    encode(c, out);
-    ++counters_.commands;
-    return true;
   }
 
   constexpr void account(protocol::E2ECheck c) noexcept {
