@@ -10,7 +10,8 @@ target_compile_features(imptrack_firmware INTERFACE cxx_std_20)
 # Compiles every controller instantiation under the firmware rules, so a violation of
 # -fno-exceptions, -fno-rtti or the warning set fails the build on every target.
 add_library(imptrack_firmware_check STATIC src/firmware_check.cpp)
-target_link_libraries(imptrack_firmware_check PRIVATE imptrack::firmware)
+# (imptrack::hal: the seam headers the run-time app/node.hpp is generic over)
+target_link_libraries(imptrack_firmware_check PRIVATE imptrack::firmware imptrack::hal)
 imptrack_firmware_rules(imptrack_firmware_check)
 
 # MCU images, start-up code and link rules (cross builds of this project only; see toolchain/). An

@@ -2,6 +2,7 @@
 // (see tools/cmake/ImptrackFirmwareRules.cmake): if the core ever needed exceptions, RTTI, an
 // implicit float-to-double promotion or a narrowing conversion, this file would stop compiling.
 #include "imptrack/app/axis.hpp"
+#include "imptrack/app/node.hpp"
 #include "imptrack/arith_short.hpp"
 #include "imptrack/controller.hpp"
 #include "imptrack/fixed.hpp"
@@ -21,5 +22,37 @@ template class app::Axis<double, double>;
 template class app::Axis<float, float>;
 template class app::Axis<Fixed<24>, Fixed<29>>;
 template class app::Axis<Fixed<23>, ShortCoef>;
+
+// The run-time over the smallest port and clock that satisfy the HAL's concepts: every mode's
+// code (run() included) compiles under the rules whatever a board's port and timer are.
+namespace check {
+struct Port {
+  hal::CanStats stats_{};
+  hal::Status send(const hal::CanFrame&) noexcept { return hal::Status::success(); }
+  hal::Status receive(hal::CanFrame&, hal::RxInfo&, std::int64_t) noexcept {
+    return {hal::Errc::kTimeout, 0, "receive"};
+  }
+  const hal::CanStats& stats() const noexcept { return stats_; }
+  bool is_open() const noexcept { return true; }
+};
+struct Clock {
+  std::int64_t t = 0;
+  std::int64_t monotonic_ns() const noexcept { return t; }
+  std::int64_t realtime_ns() const noexcept { return t; }
+  hal::Status sleep_until(std::int64_t d) noexcept {
+    if (d > t) t = d;
+    return hal::Status::success();
+  }
+};
+static_assert(hal::CanPort<Port> && hal::Clock<Clock>);
+}  // namespace check
+
+template class app::Node<app::Axis<float, float>, check::Port, check::Clock>;
+template class app::Node<app::Axis<Fixed<23>, ShortCoef>, check::Port, check::Clock>;
+
+app::NodeExit check_node_run(app::Node<app::Axis<float, float>, check::Port, check::Clock>& n) {
+  int polls = 0;
+  return n.run([&polls] { return ++polls > 2; });
+}
 
 }  // namespace imptrack

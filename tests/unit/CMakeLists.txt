@@ -19,6 +19,8 @@ imptrack_add_test(test_hal_socketcan.cpp LABEL unit LIBS imptrack::hal_socketcan
 imptrack_add_test(test_hal_clock.cpp LABEL unit LIBS imptrack::hal_posix)
 imptrack_add_test(test_axis.cpp LABEL unit LIBS imptrack::firmware)
 target_include_directories(test_axis PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+imptrack_add_test(test_node.cpp LABEL unit LIBS imptrack::firmware imptrack::hal_fake)
+target_include_directories(test_node PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 
 # Bad input to the SIL programs, one ctest case per class (sil_bad_input.py): refused before
 # any bus is opened (or, for the bus class, on an interface that does not exist), so no vcan is

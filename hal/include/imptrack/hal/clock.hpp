@@ -1,8 +1,13 @@
 // Time for the real-time mode: a monotonic clock and an absolute-deadline periodic sleep
 // (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)), so the period does not drift with the time
 // a cycle takes. Implemented in hal/posix/clock.cpp (library imptrack::hal_posix, Linux/POSIX).
+//
+// The Clock concept below is what the firmware's run-time (imptrack/app/node.hpp) needs from a
+// time base; SystemClock is the POSIX one, a board port supplies its timer's, the unit tests a
+// manual one (hal/fake/include/imptrack/hal/fake_clock.hpp).
 #pragma once
 
+#include <concepts>
 #include <cstdint>
 
 #include "imptrack/hal/can.hpp"  // Status, Errc
@@ -49,5 +54,27 @@ class PeriodicTimer {
   std::int64_t last_latency_ns_ = 0;
   std::int64_t max_latency_ns_ = 0;
 };
+
+// What a time base offers the firmware's run-time. All times in nanoseconds.
+//   monotonic_ns()   never jumps; every deadline and timeout is on this clock;
+//   realtime_ns()    the clock of the CAN receive timestamps (RxInfo::timestamp_ns), so the age
+//                    of a received frame is realtime_ns() - timestamp_ns (a board whose CAN
+//                    peripheral timestamps on the monotonic timer returns monotonic_ns() here);
+//   sleep_until(d)   blocks until monotonic_ns() >= d (absolute, so a periodic schedule does not
+//                    drift with the time a cycle takes); returns at once if d has passed.
+template <class C>
+concept Clock = requires(C c, const C cc, std::int64_t t) {
+  { cc.monotonic_ns() } -> std::same_as<std::int64_t>;
+  { cc.realtime_ns() } -> std::same_as<std::int64_t>;
+  { c.sleep_until(t) } -> std::same_as<Status>;
+};
+
+// The POSIX clocks above as a Clock (link imptrack::hal_posix).
+struct SystemClock {
+  std::int64_t monotonic_ns() const noexcept { return hal::monotonic_ns(); }
+  std::int64_t realtime_ns() const noexcept { return hal::realtime_ns(); }
+  Status sleep_until(std::int64_t deadline_ns) noexcept { return hal::sleep_until(deadline_ns); }
+};
+static_assert(Clock<SystemClock>);
 
 }  // namespace imptrack::hal
