@@ -1,16 +1,18 @@
 // imptrack-fw-sil: the firmware application on the SocketCAN HAL backend, for SIL.
 //
-// The control cycle is firmware/include/imptrack/app/axis.hpp, the parameters come from the
-// design tool's generated header (imptrack/params/hydraulic_1khz.hpp), and the bus is a real
-// kernel CAN interface. Modes:
+// The control cycle is firmware/include/imptrack/app/axis.hpp, the run-time that schedules it is
+// firmware/include/imptrack/app/node.hpp (the same code the PIL image and a board run), the
+// parameters come from the design tool's generated header (imptrack/params/hydraulic_1khz.hpp),
+// and the bus is a real kernel CAN interface. This program only maps its options onto the
+// node's configuration, opens the port, runs the node on the POSIX clocks and writes the
+// counters. Modes (app::NodeMode; the node's header says what each does):
 //   lockstep  (default) event-driven: every SENSOR frame is answered by one COMMAND at once;
 //             the plant advances only when the command has arrived.
 //   realtime  a cycle per period on the wall clock, in one of two synchronisations (--sync):
-//     sensor  (default) the cycle is triggered by the SENSOR frame's arrival, as a servo drive
-//             synchronises to its sensor/SYNC message, with a watchdog: when no SENSOR arrived
-//             --timeout-periods (1.5) periods after the last one, a NO_NEW_DATA cycle runs, and
-//             then one per period while the data stays away. Two clocks never beat against each
-//             other, and a lost sensor is still seen within N+0.5 periods.
+//     sensor  (default) triggered by the SENSOR frame's arrival, with a watchdog of
+//             --timeout-periods (1.5) periods, then one no-new-data cycle per period. Two clocks
+//             never beat against each other, and a lost sensor is still seen within N+0.5
+//             periods.
 //     timer   free-running CLOCK_MONOTONIC absolute deadlines at the control rate: each cycle
 //             drains the receive queue and answers the newest SENSOR. Two unsynchronised clocks:
 //             cycles without a new sample and samples lost by overwriting happen whenever the
@@ -23,7 +25,6 @@
 //   more than one period after its kernel receive timestamp; timer sync counts skipped deadlines.
 // Exits on SIGTERM/SIGINT, or when no frame arrived for --idle-timeout seconds, writing its
 // counters as JSON (--stats).
-#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -34,6 +35,7 @@
 #include <nlohmann/json.hpp>
 
 #include "imptrack/app/axis.hpp"
+#include "imptrack/app/node.hpp"
 #include "imptrack/hal/clock.hpp"
 #include "imptrack/hal/socketcan.hpp"
 #include "imptrack/params/hydraulic_1khz.hpp"
@@ -61,18 +63,22 @@ struct Options {
   int status_every = 100;  // cycles per STATUS heartbeat (10 Hz at 1 kHz)
 };
 
-bool send_payload(hal::SocketCanPort& port, std::uint32_t id, const imptrack::protocol::Payload& p,
-                  std::uint64_t& send_errors) {
-  hal::CanFrame f;
-  f.id = id;
-  f.len = imptrack::protocol::kFrameLen;
-  std::memcpy(f.data.data(), p, imptrack::protocol::kFrameLen);
-  const hal::Status s = port.send(f);
-  if (!s.ok()) {
-    ++send_errors;
-    return false;
-  }
-  return true;
+// The options as the firmware's run-time configuration (checked by validate() before).
+imptrack::app::NodeConfig node_config(const Options& opt) {
+  using imptrack::app::NodeMode;
+  imptrack::app::NodeConfig cfg;
+  cfg.mode = opt.sync == "frame" ? NodeMode::kSyncFrame
+             : !opt.realtime      ? NodeMode::kLockstep
+             : opt.sync == "timer" ? NodeMode::kTimer
+                                   : NodeMode::kSensorSync;
+  cfg.period_ns = static_cast<std::int64_t>(1e9 / opt.rate_hz + 0.5);
+  cfg.sensor_timeout_ns = static_cast<std::int64_t>(opt.timeout_periods * static_cast<double>(cfg.period_ns));
+  cfg.sync_timeout_ns = static_cast<std::int64_t>(opt.sync_timeout_s * 1e9);
+  cfg.idle_timeout_ns = static_cast<std::int64_t>(opt.idle_timeout_s * 1e9);
+  cfg.duration_ns = opt.duration_s > 0 ? static_cast<std::int64_t>(opt.duration_s * 1e9) : 0;
+  cfg.status_every = static_cast<std::uint32_t>(opt.status_every);
+  cfg.max_wait_ns = 100'000'000;  // 100 ms: SIGTERM/SIGINT seen within that
+  return cfg;
 }
 
 template <typename Value, typename Coef>
@@ -97,214 +103,20 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
     return imptrack::sil::kExitBus;
   }
 
-  std::uint64_t send_errors = 0, rx_errors = 0, cycles = 0, cycles_without_sensor = 0;
-  std::uint64_t error_frames = 0, overruns = 0, sync_errors = 0, sync_losses = 0;
-  imptrack::protocol::Payload out{};
-  const std::int64_t period_ns = static_cast<std::int64_t>(1e9 / opt.rate_hz + 0.5);
-  std::int64_t last_rx_ns = hal::monotonic_ns();
-  const std::int64_t idle_ns = static_cast<std::int64_t>(opt.idle_timeout_s * 1e9);
+  hal::SystemClock clock;
+  imptrack::app::Node<AxisT, hal::SocketCanPort, hal::SystemClock> node(axis, port, clock,
+                                                                         node_config(opt));
+  (void)node.run([] { return g_stop.load(); });
 
-  auto handle = [&](const hal::CanFrame& f) {
-    if (f.error) {
-      ++error_frames;
-      return false;
-    }
-    return axis.on_frame(f.id, f.data.data(), f.len, out);
-  };
-  {
-    // Boot-up announcement: the plant starts its cycle only after seeing this frame.
-    imptrack::protocol::Payload st{};
-    axis.make_status(st);
-    send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
-  }
-  auto heartbeat = [&] {
-    if (opt.status_every > 0 && cycles % static_cast<std::uint64_t>(opt.status_every) == 0) {
-      imptrack::protocol::Payload st{};
-      axis.make_status(st);
-      send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
-    }
-  };
-
-  // One wait for the next cycle trigger (the frame `trigger_id`) until deadline_ns, waking at
-  // least every 100 ms to see signals. Other frames go to the axis; error frames and receive
-  // errors are counted.
-  enum class Wake { kTrigger, kTimeout, kOther, kStop };
-  auto wait_trigger = [&](std::int64_t deadline_ns, std::uint32_t trigger_id, hal::CanFrame& f,
-                          hal::RxInfo& info) {
-    const std::int64_t wait = std::min<std::int64_t>(
-        std::max<std::int64_t>(deadline_ns - hal::monotonic_ns(), 0), 100'000'000);
-    const hal::Status s = port.receive(f, info, wait);
-    if (s.code == hal::Errc::kTimeout) {
-      return hal::monotonic_ns() < deadline_ns ? Wake::kOther : Wake::kTimeout;
-    }
-    if (!s.ok()) {
-      ++rx_errors;
-      const bool gone = s.code == hal::Errc::kInterfaceDown || s.code == hal::Errc::kNotOpen;
-      return gone ? Wake::kStop : Wake::kOther;
-    }
-    last_rx_ns = hal::monotonic_ns();
-    if (f.error) {
-      ++error_frames;
-      return Wake::kOther;
-    }
-    if (f.id != trigger_id) {
-      axis.receive(f.id, f.data.data(), f.len);
-      return Wake::kOther;
-    }
-    return Wake::kTrigger;
-  };
-
-  if (opt.sync == "frame") {
-    // Bus-paced (see the header comment): SYNC triggers the cycle; REFERENCE and SENSOR frames
-    // received before it count in it.
-    const std::int64_t sync_timeout_ns = static_cast<std::int64_t>(opt.sync_timeout_s * 1e9);
-    std::int64_t watchdog = hal::monotonic_ns() + sync_timeout_ns;
-    bool lost = false, seen_sync = false;
-    imptrack::protocol::Payload st{};
-    while (!g_stop.load()) {
-      if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
-      hal::CanFrame f;
-      hal::RxInfo info;
-      const Wake w = wait_trigger(watchdog, imptrack::protocol::SyncMsg::kId, f, info);
-      if (w == Wake::kStop) break;
-      if (w == Wake::kOther) continue;
-      if (w == Wake::kTimeout) {
-        // No SYNC for --sync-timeout: the time master is gone. Safe state, then a 10 Hz
-        // heartbeat so a master that comes back sees this node.
-        if (!lost && seen_sync) ++sync_losses;  // a master that never started is no loss
-        lost = true;
-        axis.time_base_lost();
-        axis.make_status(st);
-        send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
-        watchdog = hal::monotonic_ns() + 100'000'000;
-        continue;
-      }
-      imptrack::protocol::SyncMsg y;
-      if (imptrack::protocol::decode(f.data.data(), f.len, y) != imptrack::protocol::DecodeError::kOk) {
-        ++sync_errors;  // counted and dropped: no cycle on a corrupted trigger
-        continue;
-      }
-      lost = false;
-      seen_sync = true;
-      watchdog = last_rx_ns + sync_timeout_ns;
-      ++cycles;
-      if (axis.cycle_on_sync(y.counter, out)) {
-        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
-      } else {
-        ++cycles_without_sensor;
-      }
-      axis.make_status(st);  // closes the cycle: the master's pace
-      send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
-    }
-  } else if (!opt.realtime) {
-    while (!g_stop.load()) {
-      hal::CanFrame f;
-      hal::RxInfo info;
-      const hal::Status s = port.receive(f, info, 100'000'000);  // 100 ms, to see signals
-      if (s.code == hal::Errc::kTimeout) {
-        if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
-        // Idle: keep announcing ourselves so a plant that starts later sees us (10 Hz).
-        imptrack::protocol::Payload st{};
-        axis.make_status(st);
-        send_payload(port, imptrack::protocol::StatusMsg::kId, st, send_errors);
-        continue;
-      }
-      if (!s.ok()) {
-        ++rx_errors;
-        if (s.code == hal::Errc::kInterfaceDown || s.code == hal::Errc::kNotOpen) break;
-        continue;
-      }
-      last_rx_ns = hal::monotonic_ns();
-      if (handle(f)) {
-        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
-        ++cycles;
-        heartbeat();
-      }
-    }
-  } else if (opt.sync == "sensor") {
-    // Sensor-synchronised cycle with a watchdog (see the header comment).
-    const std::int64_t watchdog_ns = static_cast<std::int64_t>(opt.timeout_periods * period_ns);
-    const std::int64_t end_ns =
-        opt.duration_s > 0 ? hal::monotonic_ns() + static_cast<std::int64_t>(opt.duration_s * 1e9)
-                           : INT64_MAX;
-    std::int64_t deadline = hal::monotonic_ns() + watchdog_ns;
-    while (!g_stop.load() && hal::monotonic_ns() < end_ns) {
-      if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
-      hal::CanFrame f;
-      hal::RxInfo info;
-      const Wake w = wait_trigger(deadline, imptrack::protocol::SensorMsg::kId, f, info);
-      if (w == Wake::kStop) break;
-      if (w == Wake::kOther) continue;
-      if (w == Wake::kTimeout) {
-        // No SENSOR within the watchdog time: a cycle on no new data, then one per period.
-        ++cycles;
-        ++cycles_without_sensor;
-        axis.set_overruns(static_cast<std::uint32_t>(overruns));
-        if (axis.cycle(out)) send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
-        heartbeat();
-        deadline += period_ns;
-        continue;
-      }
-      // A cycle starting more than a period after its sample arrived has overrun its slot.
-      if (info.has_timestamp && hal::realtime_ns() - info.timestamp_ns > period_ns) ++overruns;
-      ++cycles;
-      axis.set_overruns(static_cast<std::uint32_t>(overruns));
-      if (axis.on_frame(f.id, f.data.data(), f.len, out)) {
-        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
-      } else {
-        ++cycles_without_sensor;  // a SENSOR that gave no usable sample (CRC, repeated, ...)
-      }
-      heartbeat();
-      deadline = last_rx_ns + watchdog_ns;
-    }
-  } else {
-    hal::PeriodicTimer timer;
-    if (const hal::Status s = timer.start(period_ns); !s.ok()) {
-      std::fprintf(stderr, "imptrack-fw-sil: timer: %s\n", hal::to_string(s.code));
-      return imptrack::sil::kExitRunFailed;
-    }
-    const std::int64_t end_ns =
-        opt.duration_s > 0 ? hal::monotonic_ns() + static_cast<std::int64_t>(opt.duration_s * 1e9)
-                           : INT64_MAX;
-    while (!g_stop.load() && hal::monotonic_ns() < end_ns) {
-      (void)timer.wait();
-      for (;;) {  // drain: the newest SENSOR and REFERENCE of this period count
-        hal::CanFrame f;
-        hal::RxInfo info;
-        const hal::Status s = port.receive(f, info, 0);
-        if (s.code == hal::Errc::kTimeout) break;
-        if (!s.ok()) {
-          ++rx_errors;
-          break;
-        }
-        last_rx_ns = hal::monotonic_ns();
-        if (f.error) {
-          ++error_frames;
-          continue;
-        }
-        axis.receive(f.id, f.data.data(), f.len);
-      }
-      ++cycles;
-      axis.set_overruns(static_cast<std::uint32_t>(timer.overruns()));
-      if (axis.cycle(out)) {
-        send_payload(port, imptrack::protocol::CommandMsg::kId, out, send_errors);
-      } else {
-        ++cycles_without_sensor;
-      }
-      heartbeat();
-      if (hal::monotonic_ns() - last_rx_ns > idle_ns) break;
-    }
-    overruns = timer.overruns();
-  }
-
+  const auto& n = node.counters();
   const auto& c = axis.counters();
   nlohmann::json j = {{"arith", opt.arith},
                       {"mode", opt.sync == "frame" ? "sync-frame" : opt.realtime ? "realtime" : "lockstep"},
                       {"sync", opt.realtime || opt.sync == "frame" ? opt.sync : "sensor"},
-                      {"sync_errors", sync_errors},
-                      {"sync_losses", sync_losses},
-                      {"cycles", cycles},
-                      {"cycles_without_sensor", cycles_without_sensor},
+                      {"sync_errors", n.sync_errors},
+                      {"sync_losses", n.sync_losses},
+                      {"cycles", n.cycles},
+                      {"cycles_without_sensor", n.cycles_without_sensor},
                       {"sensor_ok", c.sensor_ok},
                       {"reference_ok", c.reference_ok},
                       {"commands", c.commands},
@@ -320,11 +132,11 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
                       {"recoveries", c.recoveries},
                       {"final_state", static_cast<int>(axis.state())},
                       {"fault_code", static_cast<int>(axis.fault())},
-                      {"overruns", overruns},
+                      {"overruns", n.overruns},
                       {"saturated_steps", c.saturated},
-                      {"send_errors", send_errors},
-                      {"rx_errors", rx_errors},
-                      {"error_frames", error_frames},
+                      {"send_errors", n.send_errors},
+                      {"rx_errors", n.rx_errors},
+                      {"error_frames", n.error_frames},
                       {"kernel_drops", port.stats().rx_kernel_drops},
                       {"tx_retries", port.stats().tx_retries}};
   std::fprintf(stderr, "imptrack-fw-sil: %s\n", j.dump().c_str());
