@@ -20,7 +20,7 @@ endif()
 # The host side: same controller, parameters and cycle code as the images.
 add_executable(pil_host pil_host.cpp)
 target_include_directories(pil_host PRIVATE "${PROJECT_SOURCE_DIR}/firmware/targets/common/include")
-target_link_libraries(pil_host PRIVATE imptrack::firmware)
+target_link_libraries(pil_host PRIVATE imptrack::firmware imptrack::hal)
 target_compile_options(pil_host PRIVATE -Wall -Wextra -Werror -ffp-contract=off)
 
 set(_pil "${CMAKE_CURRENT_SOURCE_DIR}/pil.py")

@@ -5,9 +5,10 @@
 //   pil_host run <input.bin> <expected.bin>            the host build of the same controller
 //   pil_host compare <expected.bin> <actual.bin>       bit-for-bit comparison with the target
 //
-// The controller, the parameters (imptrack/targets/target_params.hpp) and the cycle code
-// (imptrack/targets/cycle.hpp) are the very sources the MCU images compile; only the compiler
-// and the instruction set differ.
+// The controller, the parameters (imptrack/targets/target_params.hpp), the record path
+// (imptrack/targets/record_step.hpp) and the bus path (the run-time imptrack/app/node.hpp over
+// imptrack/targets/record_port.hpp) are the very sources the MCU images compile; only the
+// compiler, the instruction set and the file I/O around the port differ.
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -21,8 +22,10 @@
 #include "imptrack/protocol/messages.hpp"
 #include "imptrack/scaling.hpp"
 #include "imptrack/app/axis.hpp"
-#include "imptrack/targets/cycle.hpp"
+#include "imptrack/app/node.hpp"
 #include "imptrack/targets/pil_format.hpp"
+#include "imptrack/targets/record_port.hpp"
+#include "imptrack/targets/record_step.hpp"
 #include "imptrack/targets/target_params.hpp"
 
 namespace {
@@ -146,7 +149,7 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
         const ih::Scaling<P::kN, P::kR>& scaling, std::istream& in, const ih::pil::PilHeader& h,
         const char* path) {
   using Ctl = ih::Controller<Value, Coef, P::kN, P::kR>;
-  using Cycle = ih::targets::Cycle<Ctl>;
+  using Step = ih::targets::RecordStep<Ctl>;
   using Axis = ih::app::Axis<Value, Coef>;
   Ctl c;
   Ctl bus;
@@ -155,6 +158,13 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
     return 1;
   }
   Axis axis(bus, Axis::make_gains(scaling), scaling);
+  ih::targets::RecordCanPort<kN> port;
+  ih::targets::RecordClock clock;
+  ih::app::Node<Axis, ih::targets::RecordCanPort<kN>, ih::targets::RecordClock,
+                ih::targets::kPilNodeModes>
+      node(
+      axis, port, clock, ih::targets::kPilNodeConfig);
+  node.start();
   std::ofstream out(path, std::ios::binary);
   write_pod(out, h);
   for (std::uint32_t k = 0; k < h.steps; ++k) {
@@ -166,17 +176,18 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
     Value x[kN];
     Value y;
     Value y_r;
-    Cycle::unpack(rec, x, y, y_r);
-    Cycle::supervise(c, rec, x);
-    const auto o = c.step(x, y, y_r);
     ih::pil::OutputRecord r{};
-    Cycle::pack(c, o, r);
+    port.load(rec, r);
+    Step::unpack(rec, x, y, y_r);
+    Step::supervise(c, rec, x);
+    const auto o = c.step(x, y, y_r);
+    Step::pack(c, o, r);
     // The bus path, exactly as bus_cycle() in the image runs it.
-    (void)axis.on_frame(ih::protocol::ReferenceMsg::kId, rec.reference_frame, 8, r.command_frame);
-    if (!axis.on_frame(ih::protocol::SensorMsg::kId, rec.sensor_frame, 8, r.command_frame)) {
-      for (auto& b : r.command_frame) b = 0;
+    ih::app::NodeExit e;
+    while (node.poll(e)) {
     }
     write_pod(out, r);
+    clock.advance_ns(ih::targets::kRecordPeriodNs);
   }
   return out ? 0 : 1;
 }

@@ -3,8 +3,10 @@
 // paths, each with its own controller instance:
 //   record path  control_cycle(): signals already in controller units -> Controller::step();
 //                the per-step instruction count is taken between the imptrack_pil_step_* labels;
-//   bus path     bus_cycle(): REFERENCE + SENSOR CAN frames -> the firmware application
-//                (imptrack/app/axis.hpp) -> COMMAND frame: the "full cycle".
+//   bus path     bus_cycle(): the record's REFERENCE + SENSOR CAN frames, received through the
+//                image's CAN port (semihosting_can_port.hpp), handled by the firmware's run-time
+//                (imptrack/app/node.hpp, lockstep mode, as in the SIL) and its application
+//                (imptrack/app/axis.hpp) -> the COMMAND frame sent back: the "full cycle".
 // tests/pil/pil.py compares every output word and frame with the host build bit for bit and
 // counts instructions in a QEMU execution trace; tools/mcu-report collects the figures.
 //
@@ -19,12 +21,14 @@
 #include <utility>
 
 #include "imptrack/app/axis.hpp"
+#include "imptrack/app/node.hpp"
 #include "imptrack/controller.hpp"
 #include "imptrack/hal/semihosting.hpp"
-#include "imptrack/targets/cycle.hpp"
 #include "imptrack/targets/pil_format.hpp"
+#include "imptrack/targets/record_port.hpp"
+#include "imptrack/targets/record_step.hpp"
 #include "imptrack/targets/target_params.hpp"
-#include "semihosting_port.hpp"
+#include "semihosting_can_port.hpp"
 
 #ifndef IMPTRACK_TARGET_NAME
 #define IMPTRACK_TARGET_NAME "unknown"
@@ -69,7 +73,7 @@ constexpr std::uint32_t kCoefFrac = 0;
 
 constexpr std::size_t kN = P::kN;
 using Ctl = ih::Controller<Value, Coef, P::kN, P::kR>;
-using Cycle = ih::targets::Cycle<Ctl>;
+using Step = ih::targets::RecordStep<Ctl>;
 using Input = ih::pil::InputRecord<kN>;
 using Axis = ih::app::Axis<Value, Coef>;
 static_assert(std::is_same_v<Axis::Ctrl, Ctl>, "the application axis runs the same controller");
@@ -91,9 +95,12 @@ static_assert(bus_params_ok(), "controller parameters rejected by Controller::cr
 
 Ctl g_controller;                                                  // record path (run-time create)
 constinit Axis g_axis{make_bus_controller(), kGains, kScaling};  // bus path: the application
-Input g_input;
-ih::pil::OutputRecord g_output;
-ih::targets::SemihostingPort<kN> g_port;
+using Port = ih::targets::SemihostingCanPort<kN>;
+using Clock = ih::targets::RecordClock;
+using PilNode = ih::app::Node<Axis, Port, Clock, ih::targets::kPilNodeModes>;
+Port g_port;    // the input and output records, and the bus path's frames
+Clock g_clock;  // plant time of the records: one period per record
+constinit PilNode g_node{g_axis, g_port, g_clock, ih::targets::kPilNodeConfig};
 
 // Forces a step result into a register before the step_end label.
 template <typename T>
@@ -111,26 +118,25 @@ __attribute__((noipa)) void control_cycle(Ctl& c, const Input& in, ih::pil::Outp
   Value x[kN];
   Value y;
   Value y_r;
-  Cycle::unpack(in, x, y, y_r);
-  Cycle::supervise(c, in, x);
+  Step::unpack(in, x, y, y_r);
+  Step::supervise(c, in, x);
   IMPTRACK_PIL_LABEL(imptrack_pil_step_begin);
   const Ctl::Output o = c.step(x, y, y_r);
   keep(o.u);
   keep(o.v);
   asm volatile("" ::"r"(o.saturated), "r"(o.held));
   IMPTRACK_PIL_LABEL(imptrack_pil_step_end);
-  Cycle::pack(c, o, out);
+  Step::pack(c, o, out);
   IMPTRACK_PIL_LABEL(imptrack_pil_cycle_end);
 }
 
-// The full cycle on the bus path, through the firmware application (imptrack/app/axis.hpp):
-// REFERENCE(k) decode + CRC check, SENSOR(k) decode + CRC check, conversion to controller units,
-// enable request, step, COMMAND(k) conversion + encode + CRC. A rejected frame yields no command
-// (recorded as an all-zero frame).
-__attribute__((noipa)) void bus_cycle(Axis& axis, const Input& in, ih::pil::OutputRecord& out) {
-  (void)axis.on_frame(ih::protocol::ReferenceMsg::kId, in.reference_frame, 8, out.command_frame);
-  if (!axis.on_frame(ih::protocol::SensorMsg::kId, in.sensor_frame, 8, out.command_frame)) {
-    for (auto& b : out.command_frame) b = 0;
+// The full cycle on the bus path, through the firmware's run-time and application: the node
+// receives REFERENCE(k) and SENSOR(k) from the port until it is empty (decode + CRC check each,
+// conversion to controller units, enable request, step, COMMAND(k) conversion + encode + CRC,
+// sent to the port). A rejected frame yields no command (the port records an all-zero frame).
+__attribute__((noipa)) void bus_cycle(PilNode& node) {
+  ih::app::NodeExit e;
+  while (node.poll(e)) {
   }
 }
 
@@ -152,8 +158,8 @@ std::uint32_t measured_cycle(std::uint32_t& max_depth) {
   volatile std::uint32_t* lo = sp - kPaintWords;
   if (lo < __stack_limit__) lo = __stack_limit__;
   for (volatile std::uint32_t* p = lo; p < sp; ++p) *p = kPaint;
-  control_cycle(g_controller, g_input, g_output);
-  bus_cycle(g_axis, g_input, g_output);
+  control_cycle(g_controller, g_port.input(), g_port.output());
+  bus_cycle(g_node);
   volatile std::uint32_t* p = lo;
   while (p < sp && *p == kPaint) ++p;
   const auto depth = static_cast<std::uint32_t>(reinterpret_cast<std::uintptr_t>(sp) -
@@ -231,10 +237,12 @@ int main() {
   std::uint32_t max_depth = 0;
   const std::uint8_t probe_frame[8] = {0, 1, 2, 3, 4, 5, 6, 7};
   if (crc_probe(probe_frame) == crc_probe(probe_frame) + 1) fail("crc");
+  g_node.start();  // the boot-up STATUS (counted by the port, not recorded)
   for (std::uint32_t k = 0; k < h.steps; ++k) {
-    if (!g_port.receive(g_input)) fail("short input file");
+    if (!g_port.next()) fail("short input file");
     (void)measured_cycle(max_depth);
-    if (!g_port.send(g_output)) fail("cannot write output");
+    if (!g_port.commit()) fail("cannot write output");
+    g_clock.advance_ns(ih::targets::kRecordPeriodNs);
   }
   g_port.finish();
   semi::write0("imptrack-pil: target=" IMPTRACK_TARGET_NAME " params=");

@@ -43,7 +43,7 @@ struct InputRecord {
   std::uint32_t y;
   std::uint32_t y_r;
   std::uint32_t u_applied;
-  // The same cycle as CAN frames (bus path, see bus_cycle.hpp): REFERENCE(k) and SENSOR(k) as
+  // The same cycle as CAN frames (bus path, see record_port.hpp): REFERENCE(k) and SENSOR(k) as
   // the plant sends them (CRC-8 and alive counter included).
   std::uint8_t reference_frame[8];
   std::uint8_t sensor_frame[8];

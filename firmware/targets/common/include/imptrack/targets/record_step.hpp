@@ -1,11 +1,9 @@
-// The control cycle the MCU images run, shared by the PIL image and the host reference so both
-// execute the same source: unpack one input record, apply the supervisor action, step the
-// controller, pack the output record.
-//
-// The bus codec (decode REFERENCE + SENSOR, CRC-8/alive-counter check, encode COMMAND) slots in
-// here once firmware/include/imptrack/protocol/ exists: decode replaces unpack_input, encode
-// replaces pack_output, and the instruction count of the whole cycle becomes the "full cycle"
-// figure (see tools/mcu-report).
+// The record path of the PIL images, shared by the image and the host reference so both
+// execute the same source: one recorded input (signals already in controller units) is unpacked,
+// the supervisor action of the record applied (reset / disable / enable), the controller stepped,
+// and the output record packed. This is the per-step instruction count's harness, not the
+// firmware's control cycle: that one is app::Axis::cycle(), run by app::Node on the bus path
+// (REFERENCE + SENSOR frames in, COMMAND out; see record_port.hpp and pil/pil_main.cpp).
 #pragma once
 
 #include <bit>
@@ -38,7 +36,7 @@ constexpr std::uint32_t to_word(T v) noexcept {
 }
 
 template <typename Ctl>
-struct Cycle {
+struct RecordStep {
   using Value = decltype(Ctl::Params::u_min);
   static constexpr std::size_t N = Ctl::kPlantOrder;
 
