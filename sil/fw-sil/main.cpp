@@ -25,8 +25,6 @@
 //   more than one period after its kernel receive timestamp; timer sync counts skipped deadlines.
 // Exits on SIGTERM/SIGINT, or when no frame arrived for --idle-timeout seconds, writing its
 // counters as JSON (--stats).
-#include <atomic>
-#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -40,11 +38,9 @@
 #include "imptrack/hal/socketcan.hpp"
 #include "imptrack/params/hydraulic_1khz.hpp"
 #include "imptrack/sil/cli.hpp"
+#include "imptrack/sil/runtime.hpp"
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop.store(true); }
 
 namespace hp = imptrack::params::hydraulic_1khz;
 namespace hal = imptrack::hal;
@@ -83,7 +79,8 @@ imptrack::app::NodeConfig node_config(const Options& opt) {
 
 template <typename Value, typename Coef>
 int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>& params,
-        const imptrack::Scaling<3, 2>& scaling, imptrack::sil::OutputFile& stats) {
+        const imptrack::Scaling<3, 2>& scaling, imptrack::sil::OutputFile& stats,
+        imptrack::sil::LaunchOptions& launch, const imptrack::sil::RealtimeReport& realtime) {
   using AxisT = imptrack::app::Axis<Value, Coef>;
   typename AxisT::Ctrl ctrl;
   if (const auto st = AxisT::Ctrl::create(params, ctrl); st != imptrack::ParamCheck::kOk) {
@@ -93,20 +90,17 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
   AxisT axis(ctrl, AxisT::make_gains(scaling), scaling);
 
   hal::SocketCanPort port;
-  hal::CanConfig cfg;
-  cfg.interface = opt.bus.c_str();
-  cfg.rcvbuf_bytes = 1 << 20;
-  if (const hal::Status s = port.open(cfg); !s.ok()) {
-    std::fprintf(stderr, "imptrack-fw-sil: cannot open %s: %s (%s, errno %d %s)\n",
-                 opt.bus.c_str(), hal::to_string(s.code), s.op, s.sys_errno,
-                 std::strerror(s.sys_errno));
+  if (!imptrack::sil::open_can_port(port, imptrack::sil::can_config(opt.bus.c_str()),
+                                    "imptrack-fw-sil")) {
     return imptrack::sil::kExitBus;
   }
 
   hal::SystemClock clock;
   imptrack::app::Node<AxisT, hal::SocketCanPort, hal::SystemClock> node(axis, port, clock,
                                                                          node_config(opt));
-  (void)node.run([] { return g_stop.load(); });
+  node.start();                           // the boot-up STATUS
+  launch.signal_ready("imptrack-fw-sil");  // port open, boot-up sent: the loop starts now
+  (void)node.serve([] { return imptrack::sil::stop_requested(); });
 
   const auto& n = node.counters();
   const auto& c = axis.counters();
@@ -138,7 +132,8 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
                       {"rx_errors", n.rx_errors},
                       {"error_frames", n.error_frames},
                       {"kernel_drops", port.stats().rx_kernel_drops},
-                      {"tx_retries", port.stats().tx_retries}};
+                      {"tx_retries", port.stats().tx_retries},
+                      {"realtime", imptrack::sil::to_json(realtime)}};
   std::fprintf(stderr, "imptrack-fw-sil: %s\n", j.dump().c_str());
   std::string err;
   if (stats.is_open() && !imptrack::sil::write_and_commit(stats, j.dump(2) + "\n", err)) {
@@ -187,6 +182,7 @@ int main(int argc, char** argv) {
   using imptrack::sil::with_range;
   const imptrack::sil::Checker ck("imptrack-fw-sil");
   Options opt;
+  imptrack::sil::LaunchOptions launch;
   CLI::App app{"imptrack firmware application on SocketCAN (SIL)"};
   app.add_option("--bus", opt.bus, "CAN interface")->capture_default_str();
   app.add_option("--arith", opt.arith, "controller scalar type")
@@ -220,17 +216,19 @@ int main(int argc, char** argv) {
   app.add_option("--status-every", opt.status_every,
                  with_range("cycles between STATUS frames (0: none)", lim::kStatusEvery))
       ->capture_default_str();
+  launch.add_to(app);
   ck.parse(app, argc, argv);
   validate(opt, app, ck);
+  launch.check(ck);
   // The stats file is created now: an unwritable path is bad input, found before the bus.
   imptrack::sil::OutputFile stats;
   std::string err;
   if (!opt.stats_path.empty() && !stats.open(opt.stats_path, err)) ck.usage("--stats: " + err);
-  std::signal(SIGTERM, on_signal);
-  std::signal(SIGINT, on_signal);
+  imptrack::sil::install_stop_handlers();
+  const imptrack::sil::RealtimeReport realtime = launch.apply_realtime("imptrack-fw-sil");
 
   const auto identity = imptrack::Scaling<3, 2>::identity();
-  if (opt.arith == "double") return run(opt, hp::kDouble, identity, stats);
-  if (opt.arith == "float") return run(opt, hp::kFloat, identity, stats);
-  return run(opt, hp::kFixed, hp::kFixedScaling, stats);
+  if (opt.arith == "double") return run(opt, hp::kDouble, identity, stats, launch, realtime);
+  if (opt.arith == "float") return run(opt, hp::kFloat, identity, stats, launch, realtime);
+  return run(opt, hp::kFixed, hp::kFixedScaling, stats, launch, realtime);
 }

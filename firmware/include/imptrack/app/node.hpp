@@ -26,7 +26,7 @@
 //
 // Execution context. A Node is not thread-safe and not reentrant: every entry (start, on_frame,
 // on_rx_error, on_timeout, next_deadline_ns, poll, run) is called from one context at a time.
-//   run(stop)   blocking: the whole life of the node in one loop (a thread of the SIL program,
+//   run(stop)   blocking (start() + serve(stop)): the whole life of the node in one loop (a thread of the SIL program,
 //               or a board's main loop). It blocks only inside port.receive() (at most
 //               max_wait_ns, so `stop` is seen at that rate) and clock.sleep_until() (timer mode,
 //               one period at most).
@@ -236,6 +236,14 @@ class Node {
     requires std::invocable<StopFn&>
   NodeExit run(StopFn&& stop) noexcept {
     start();
+    return serve(stop);
+  }
+
+  // The loop of run() on a node already started (a caller that reports readiness between the
+  // boot-up STATUS and the first wait).
+  template <class StopFn>
+    requires std::invocable<StopFn&>
+  NodeExit serve(StopFn&& stop) noexcept {
     const bool timed = cfg_.duration_ns > 0 &&
                        (is(NodeMode::kSensorSync) || is(NodeMode::kTimer));
     const std::int64_t end_ns = timed ? clock_.monotonic_ns() + cfg_.duration_ns : kNever;
