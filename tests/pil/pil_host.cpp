@@ -183,9 +183,7 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
     const auto o = c.step(x, y, y_r);
     Step::pack(c, o, r);
     // The bus path, exactly as bus_cycle() in the image runs it.
-    ih::app::NodeExit e;
-    while (node.poll(e)) {
-    }
+    (void)node.drain();
     write_pod(out, r);
     clock.advance_ns(ih::targets::kRecordPeriodNs);
   }

@@ -131,14 +131,10 @@ __attribute__((noipa)) void control_cycle(Ctl& c, const Input& in, ih::pil::Outp
 }
 
 // The full cycle on the bus path, through the firmware's run-time and application: the node
-// receives REFERENCE(k) and SENSOR(k) from the port until it is empty (decode + CRC check each,
+// receives REFERENCE(k) and SENSOR(k) from the port until it is empty (Node::drain) (decode + CRC check each,
 // conversion to controller units, enable request, step, COMMAND(k) conversion + encode + CRC,
 // sent to the port). A rejected frame yields no command (the port records an all-zero frame).
-__attribute__((noipa)) void bus_cycle(PilNode& node) {
-  ih::app::NodeExit e;
-  while (node.poll(e)) {
-  }
-}
+__attribute__((noipa)) void bus_cycle(PilNode& node) { (void)node.drain(); }
 
 // Cost of one CRC-8 over a frame (data ID + 7 bytes), measured once at start-up by the trace
 // counter: decode x2 + encode x1 per bus cycle.

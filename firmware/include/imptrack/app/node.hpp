@@ -30,7 +30,7 @@
 //               or a board's main loop). It blocks only inside port.receive() (at most
 //               max_wait_ns, so `stop` is seen at that rate) and clock.sleep_until() (timer mode,
 //               one period at most).
-//   on_*/poll   non-blocking: a caller with its own event loop (an in-process lockstep runner
+//   on_*/poll/drain  non-blocking: a caller with its own event loop (an in-process lockstep runner
 //               without threads, a board's main loop woken by the CAN RX and timer interrupts)
 //               hands the node one received frame, one receive error or one timeout (when the
 //               clock passed next_deadline_ns()). None of them waits, except that timer mode's
@@ -97,6 +97,17 @@ struct NodeCounters {
   std::uint64_t sync_errors = 0;            // sync frame: SYNC frames that failed to decode
   std::uint64_t sync_losses = 0;            // sync frame: times the SYNC master went away
 };
+
+// Copies one 8-byte payload between 4-byte aligned buffers as two word moves. GCC calls memcpy
+// for 8 bytes on ARMv6-M even when it knows the alignment (about 50 instructions a call); the
+// may_alias word type keeps the access defined for byte buffers.
+using PayloadWord [[gnu::may_alias, gnu::aligned(4)]] = std::uint32_t;
+inline void copy_payload(std::uint8_t* dst, const std::uint8_t* src) noexcept {
+  auto* d = reinterpret_cast<PayloadWord*>(__builtin_assume_aligned(dst, 4));
+  const auto* s = reinterpret_cast<const PayloadWord*>(__builtin_assume_aligned(src, 4));
+  d[0] = s[0];
+  d[1] = s[1];
+}
 
 template <class AxisT, hal::CanPort Port, hal::Clock ClockT, std::uint8_t kModes = kAllNodeModes>
 class Node {
@@ -214,11 +225,9 @@ class Node {
   // `exit` is what that entry returned (kRunning when nothing was handled).
   bool poll(NodeExit& exit) noexcept {
     exit = NodeExit::kRunning;
-    hal::CanFrame f;
-    hal::RxInfo info;
-    const hal::Status s = port_.receive(f, info, 0);
+    const hal::Status s = port_.receive(rx_, rx_info_, 0);
     if (s.ok()) {
-      exit = on_frame(f, info);
+      exit = on_frame(rx_, rx_info_);
       return true;
     }
     if (s.code != hal::Errc::kTimeout) {
@@ -228,6 +237,17 @@ class Node {
     if (clock_.monotonic_ns() < next_deadline_ns()) return false;
     exit = on_timeout();
     return true;
+  }
+
+  // Non-blocking: every frame the port already holds (zero-timeout receives until it has none),
+  // without looking at the mode's deadline: what a caller does when its RX interrupt fired.
+  NodeExit drain() noexcept {
+    for (;;) {
+      const hal::Status s = port_.receive(rx_, rx_info_, 0);
+      if (s.code == hal::Errc::kTimeout) return NodeExit::kRunning;
+      const NodeExit e = s.ok() ? on_frame(rx_, rx_info_) : on_rx_error(s);
+      if (e != NodeExit::kRunning) return e;
+    }
   }
 
   // Blocking: start(), then the mode's loop until stop() returns true, the bus has been silent
@@ -263,8 +283,6 @@ class Node {
       }
       // Lockstep looks at the idle time only when the bus has been silent for a whole wait.
       if (!is(NodeMode::kLockstep) && idle_expired()) return NodeExit::kIdle;
-      hal::CanFrame f;
-      hal::RxInfo info;
       std::int64_t deadline = 0;
       std::int64_t wait = cfg_.max_wait_ns;
       if (!is(NodeMode::kLockstep)) {
@@ -272,7 +290,7 @@ class Node {
         const std::int64_t left = deadline - clock_.monotonic_ns();
         wait = left < 0 ? 0 : (left < wait ? left : wait);
       }
-      const hal::Status s = port_.receive(f, info, wait);
+      const hal::Status s = port_.receive(rx_, rx_info_, wait);
       NodeExit e = NodeExit::kRunning;
       if (s.code == hal::Errc::kTimeout) {
         // A wait cut short to see stop() is no timeout of the mode.
@@ -281,7 +299,7 @@ class Node {
       } else if (!s.ok()) {
         e = on_rx_error(s);
       } else {
-        e = on_frame(f, info);
+        e = on_frame(rx_, rx_info_);
       }
       if (e != NodeExit::kRunning) return e;
     }
@@ -351,15 +369,13 @@ class Node {
   NodeExit timer_cycle() noexcept {
     deadline_ns_ += cfg_.period_ns;
     for (;;) {
-      hal::CanFrame f;
-      hal::RxInfo info;
-      const hal::Status s = port_.receive(f, info, 0);
+      const hal::Status s = port_.receive(rx_, rx_info_, 0);
       if (s.code == hal::Errc::kTimeout) break;
       if (!s.ok()) {
         (void)on_rx_error(s);
         break;
       }
-      (void)on_frame(f, info);
+      (void)on_frame(rx_, rx_info_);
     }
     ++counters_.cycles;
     axis_.set_overruns(static_cast<std::uint32_t>(counters_.overruns));
@@ -382,17 +398,18 @@ class Node {
   }
 
   void send_status() noexcept {
-    protocol::Payload st{};
+    alignas(4) protocol::Payload st{};
     axis_.make_status(st);
     send(protocol::StatusMsg::kId, st);
   }
 
+  // The payloads are 4-byte aligned (out_, the STATUS buffer) like CanFrame::data.
   void send(std::uint32_t id, const protocol::Payload& p) noexcept {
-    hal::CanFrame f;
-    f.id = id;
-    f.len = static_cast<std::uint8_t>(protocol::kFrameLen);
-    for (std::size_t i = 0; i < protocol::kFrameLen; ++i) f.data[i] = p[i];
-    if (!port_.send(f).ok()) ++counters_.send_errors;
+    static_assert(offsetof(hal::CanFrame, data) % 4 == 0 && alignof(hal::CanFrame) >= 4);
+    tx_.id = id;
+    tx_.len = static_cast<std::uint8_t>(protocol::kFrameLen);
+    copy_payload(tx_.data.data(), p);
+    if (!port_.send(tx_).ok()) ++counters_.send_errors;
   }
 
   AxisT& axis_;
@@ -400,7 +417,12 @@ class Node {
   ClockT& clock_;
   NodeConfig cfg_;
   NodeCounters counters_{};
-  protocol::Payload out_{};
+  // Frame buffers live in the node, not on the stack of each call: no zeroing per frame, and a
+  // smaller cycle stack.
+  hal::CanFrame rx_{};
+  hal::RxInfo rx_info_{};
+  hal::CanFrame tx_{};
+  alignas(4) protocol::Payload out_{};
   std::int64_t last_rx_ns_ = 0;    // the last frame received (idle timeout)
   std::int64_t last_wake_ns_ = 0;  // lockstep: the last return from a receive
   std::int64_t deadline_ns_ = 0;   // the mode's next timeout (watchdog, timer deadline)

@@ -31,6 +31,9 @@ class RecordCanPort {
  public:
   // Before the cycle (outside the instruction count): the frames of `in`, the COMMAND into `out`.
   void load(const pil::InputRecord<N>& in, pil::OutputRecord& out) noexcept {
+    static_assert(offsetof(pil::InputRecord<N>, reference_frame) % 4 == 0 &&
+                  offsetof(pil::InputRecord<N>, sensor_frame) % 4 == 0 &&
+                  offsetof(pil::OutputRecord, command_frame) % 4 == 0);
     in_ = &in;
     out_ = &out;
     next_ = 0;
@@ -41,14 +44,16 @@ class RecordCanPort {
     if (in_ == nullptr || next_ >= 2) return {hal::Errc::kTimeout, 0, "receive"};
     const bool ref = next_ == 0;
     ++next_;
+    // The record's frames are 4-byte aligned like CanFrame::data: two word moves each.
     const std::uint8_t* src = ref ? in_->reference_frame : in_->sensor_frame;
     f.id = ref ? protocol::ReferenceMsg::kId : protocol::SensorMsg::kId;
     f.extended = false;
     f.rtr = false;
     f.error = false;
     f.len = static_cast<std::uint8_t>(protocol::kFrameLen);
-    for (std::size_t i = 0; i < protocol::kFrameLen; ++i) f.data[i] = src[i];
-    info = hal::RxInfo{};  // no receive timestamp: lockstep does not look at one
+    app::copy_payload(f.data.data(), src);
+    info.has_timestamp = false;  // no receive timestamp: lockstep does not look at one
+    info.has_drop_count = false;
     ++stats_.rx_frames;
     return hal::Status::success();
   }
@@ -56,7 +61,7 @@ class RecordCanPort {
   hal::Status send(const hal::CanFrame& f) noexcept {
     ++stats_.tx_frames;
     if (f.id == protocol::CommandMsg::kId && out_ != nullptr) {
-      for (std::size_t i = 0; i < protocol::kFrameLen; ++i) out_->command_frame[i] = f.data[i];
+      app::copy_payload(out_->command_frame, f.data.data());
     } else if (f.id == protocol::StatusMsg::kId) {
       ++status_frames_;
     }
