@@ -1,6 +1,7 @@
 # MCU images (cross builds only: presets cortex-m4f and cortex-m0plus, toolchain/).
 #
 #   imptrack_pil_<target>.elf   the PIL image: controller + semihosting backend, run in QEMU
+#   imptrack_board_<target>.elf the board-port skeleton (built, not run)
 #   probe_<rule>                link probes (EXCLUDE_FROM_ALL): each uses a forbidden facility
 #                               and must fail to link; tests/pil builds them and checks that.
 if(NOT IMPTRACK_MCU_TARGET)
@@ -29,7 +30,8 @@ imptrack_firmware_rules(imptrack_hal_semihosting)
 
 add_library(imptrack_targets_common INTERFACE)
 target_include_directories(imptrack_targets_common INTERFACE "${_targets_dir}/common/include")
-target_link_libraries(imptrack_targets_common INTERFACE imptrack::firmware)
+# imptrack::hal: the CAN / clock seam the run-time (app/node.hpp) and the ports are written against.
+target_link_libraries(imptrack_targets_common INTERFACE imptrack::firmware imptrack::hal)
 
 # Links an MCU executable with the start-up code, the link rules and the linker script.
 function(imptrack_mcu_executable name)
@@ -79,6 +81,14 @@ if(IMPTRACK_MCU_TARGET STREQUAL "cortex-m0plus")
     COMMAND "${CMAKE_NM}" -S --size-sort "$<TARGET_FILE:${_pil_short}>" > "$<TARGET_FILE_DIR:${_pil_short}>/${_pil_short}.nm.txt"
     VERBATIM)
 endif()
+
+# The board-port skeleton (board/board_port.hpp: CAN peripheral and timer stubs to fill in,
+# board/board_main.cpp: the run-time on them). Built, never run: it keeps the skeleton compiling
+# and linking under the firmware rules. No semihosting in a board image.
+set(_board "imptrack_board_${IMPTRACK_MCU_TARGET}")
+imptrack_mcu_executable(${_board} board/board_main.cpp)
+target_link_libraries(${_board} PRIVATE imptrack_targets_common)
+imptrack_firmware_rules(${_board})
 
 foreach(rule malloc new printf sbrk exceptions)
   imptrack_mcu_executable(probe_${rule} probes/probe_${rule}.cpp)
