@@ -23,6 +23,9 @@ target_include_directories(test_axis PRIVATE ${PROJECT_SOURCE_DIR}/tests/support
 imptrack_add_test(test_receiver.cpp LABEL unit LIBS imptrack::firmware)
 imptrack_add_test(test_plausibility.cpp LABEL unit LIBS imptrack::firmware)
 imptrack_add_test(test_supervisor.cpp LABEL unit LIBS imptrack::firmware)
+# The firmware's run-time (firmware/include/imptrack/app/node.hpp) on the fake bus and clock.
+imptrack_add_test(test_node.cpp LABEL unit LIBS imptrack::firmware imptrack::hal_fake)
+target_include_directories(test_node PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 
 # Bad input to the SIL programs, one ctest case per class (sil_bad_input.py): refused before
 # any bus is opened (or, for the bus class, on an interface that does not exist), so no vcan is
