@@ -19,6 +19,10 @@ imptrack_add_test(test_hal_socketcan.cpp LABEL unit LIBS imptrack::hal_socketcan
 imptrack_add_test(test_hal_clock.cpp LABEL unit LIBS imptrack::hal_posix)
 imptrack_add_test(test_axis.cpp LABEL unit LIBS imptrack::firmware)
 target_include_directories(test_axis PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+# The fault proxy's rules (sil/fault-proxy/rules.hpp) on frame sequences, no socket.
+if(TARGET imptrack::fault_rules)
+  imptrack_add_test(test_fault_rules.cpp LABEL unit LIBS imptrack::fault_rules)
+endif()
 
 # Bad input to the SIL programs, one ctest case per class (sil_bad_input.py): refused before
 # any bus is opened (or, for the bus class, on an interface that does not exist), so no vcan is
