@@ -10,11 +10,11 @@ add_library(imptrack_fault_rules STATIC rules.cpp)
 add_library(imptrack::fault_rules ALIAS imptrack_fault_rules)
 target_include_directories(imptrack_fault_rules PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(imptrack_fault_rules PUBLIC imptrack::firmware imptrack::hal imptrack::sil_cli
-  nlohmann_json::nlohmann_json)
+  imptrack::sil_runtime nlohmann_json::nlohmann_json)
 target_compile_options(imptrack_fault_rules PRIVATE -Wall -Wextra -Werror -Wshadow)
 
 add_executable(imptrack-fault-proxy main.cpp options.cpp)
-target_link_libraries(imptrack-fault-proxy PRIVATE imptrack::fault_rules imptrack::hal_socketcan
-  imptrack::sil_cli CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(imptrack-fault-proxy PRIVATE imptrack::fault_rules imptrack::sil_runtime
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(imptrack-fault-proxy PRIVATE -Wall -Wextra -Werror -Wshadow)
 imptrack_install_tool(imptrack-fault-proxy)

@@ -7,7 +7,9 @@
 //
 // What is done to each frame is the Engine's (rules.hpp: the time base, the generator, the
 // rules, the counts); this file is the wiring: options (options.hpp), the two SocketCAN ports,
-// the poll loop that feeds the Engine received frames and the clock, and the --json file.
+// the poll loop that feeds the Engine received frames and the clock, and the --json file. Stop
+// signals, the launch options, port opening and the idle timeout are the SIL runtime's
+// (imptrack/sil/runtime.hpp), as in every SIL program.
 //
 // Faults (all but bursts act only inside the window [--from, --until) of plant time):
 //   --drop DIR:ID:P        drop each frame with probability P (repeatable)
@@ -41,12 +43,9 @@
 #include <poll.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
-#include <csignal>
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
 #include <ctime>
 #include <string>
 #include <vector>
@@ -56,6 +55,7 @@
 #include "imptrack/hal/clock.hpp"
 #include "imptrack/hal/socketcan.hpp"
 #include "imptrack/sil/cli.hpp"
+#include "imptrack/sil/runtime.hpp"
 #include "options.hpp"
 #include "rules.hpp"
 
@@ -63,36 +63,30 @@ namespace {
 
 namespace hal = imptrack::hal;
 namespace fp = imptrack::fault_proxy;
+namespace sil = imptrack::sil;
 
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop.store(true); }
+constexpr const char* kProg = "imptrack-fault-proxy";
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  const fp::Options opt = fp::parse_options(argc, argv);
+  fp::Options opt = fp::parse_options(argc, argv);
   // The JSON file is created now: an unwritable path is bad input, found before the buses.
-  imptrack::sil::OutputFile json_out;
+  sil::OutputFile json_out;
   std::string err;
   if (!opt.json_path.empty() && !json_out.open(opt.json_path, err)) fp::kCheck.usage("--json: " + err);
 
-  std::signal(SIGTERM, on_signal);
-  std::signal(SIGINT, on_signal);
+  sil::install_stop_handlers();
+  const sil::RealtimeReport realtime = opt.launch.apply_realtime(kProg);
 
   hal::SocketCanPort port[2];
   const std::string names[2] = {opt.bus_a, opt.bus_b};
   for (int d = 0; d < 2; ++d) {
-    hal::CanConfig cfg;
-    cfg.interface = names[d].c_str();
-    cfg.rcvbuf_bytes = 1 << 20;
+    hal::CanConfig cfg = sil::can_config(names[d].c_str());
     cfg.error_mask = 0;  // error frames are not forwarded
-    if (const hal::Status s = port[d].open(cfg); !s.ok()) {
-      std::fprintf(stderr, "imptrack-fault-proxy: cannot open %s: %s (%s, errno %d %s)\n",
-                   names[d].c_str(), hal::to_string(s.code), s.op, s.sys_errno,
-                   std::strerror(s.sys_errno));
-      return imptrack::sil::kExitBus;
-    }
+    if (!sil::open_can_port(port[d], cfg, kProg)) return sil::kExitBus;
   }
+  opt.launch.signal_ready(kProg);  // both ports open: forwarding starts now
 
   fp::Engine engine(opt.rules);
   std::vector<fp::Transmit> out;
@@ -100,11 +94,10 @@ int main(int argc, char** argv) {
     for (const fp::Transmit& t : out) engine.sent(t, port[t.port].send(t.frame).ok());
     out.clear();
   };
-  std::int64_t last_rx_mono = hal::monotonic_ns();
-  const std::int64_t idle_ns = static_cast<std::int64_t>(opt.idle_timeout_s * 1e9);
+  sil::IdleTimeout idle(opt.idle_timeout_s);
 
   pollfd fds[2] = {{port[0].fd(), POLLIN, 0}, {port[1].fd(), POLLIN, 0}};
-  while (!g_stop.load()) {
+  while (!sil::stop_requested()) {
     std::int64_t now = hal::monotonic_ns();
     engine.on_clock(now, out);  // delayed frames due, the wall-clock flood
     send_all();
@@ -132,8 +125,8 @@ int main(int argc, char** argv) {
       }
     }
     now = hal::monotonic_ns();
-    if (any) last_rx_mono = now;
-    if (now - last_rx_mono > idle_ns) break;
+    if (any) idle.touch(now);
+    if (idle.expired(now)) break;
   }
   engine.flush(out);  // what is still delayed
   send_all();
@@ -141,10 +134,11 @@ int main(int argc, char** argv) {
   nlohmann::json j = engine.results_json();
   j["config"] = fp::config_json(opt, engine);
   j["kernel_drops"] = {{"a", port[0].stats().rx_kernel_drops}, {"b", port[1].stats().rx_kernel_drops}};
-  int rc = imptrack::sil::kExitOk;
-  if (json_out.is_open() && !imptrack::sil::write_and_commit(json_out, j.dump(2) + "\n", err)) {
+  j["realtime"] = sil::to_json(realtime);
+  int rc = sil::kExitOk;
+  if (json_out.is_open() && !sil::write_and_commit(json_out, j.dump(2) + "\n", err)) {
     std::fprintf(stderr, "imptrack-fault-proxy: --json: %s\n", err.c_str());
-    rc = imptrack::sil::kExitRunFailed;
+    rc = sil::kExitRunFailed;
   }
   const fp::Counts& a = engine.total(fp::kA2B);
   const fp::Counts& b = engine.total(fp::kB2A);

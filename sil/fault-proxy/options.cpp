@@ -73,6 +73,7 @@ Options parse_options(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--json", o.json_path,
                  "write what was injected as JSON (as PATH.partial, renamed at exit)");
+  o.launch.add_to(app);
   kCheck.parse(app, argc, argv);
   const bool range = ro->count() > 0;
   kCheck.interface("--plant-bus", o.bus_a);
@@ -103,6 +104,7 @@ Options parse_options(int argc, char** argv) {
   if (c.flood_plant_time && !(c.flood_factor > 0)) {
     kCheck.usage("--flood-plant-time needs --flood-factor");
   }
+  o.launch.check(kCheck);
   c.stuck_sensor = stuck;
   if (range) c.range_sensor_m = range_pos;
   c.flood_side = o.flood_side == "a" ? FloodSide::kA : o.flood_side == "b" ? FloodSide::kB

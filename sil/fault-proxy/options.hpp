@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "imptrack/sil/runtime.hpp"
 #include "rules.hpp"
 
 namespace imptrack::fault_proxy {
@@ -19,6 +20,7 @@ struct Options {
   // As given, for the --json configuration echo.
   std::vector<std::string> drop_specs, burst_specs, dup_specs, flip_specs;
   std::string flood_side = "both";
+  sil::LaunchOptions launch;  // --sched-fifo, --mlockall, --ready-fd (checked here)
 };
 
 extern const sil::Checker kCheck;

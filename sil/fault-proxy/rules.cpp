@@ -3,9 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <stdexcept>
 #include <utility>
+
+#include "imptrack/sil/runtime.hpp"
 
 namespace imptrack::fault_proxy {
 
@@ -278,7 +279,7 @@ void Engine::on_frame(int dir, hal::CanFrame f, std::int64_t rx_realtime_ns, std
         s.counter = m.counter;
         proto::Payload p{};
         proto::encode(s, p);
-        std::memcpy(f.data.data(), p, proto::kFrameLen);
+        f = sil::payload_frame(f.id, p);
         ++tc.stuck;
         ++pc.stuck;
         note(stuck_event_, rx_realtime_ns, step_);
@@ -286,7 +287,7 @@ void Engine::on_frame(int dir, hal::CanFrame f, std::int64_t rx_realtime_ns, std
         m.position = proto::SensorMsg::kPosition.to_raw(*cfg_.range_sensor_m);
         proto::Payload p{};
         proto::encode(m, p);
-        std::memcpy(f.data.data(), p, proto::kFrameLen);
+        f = sil::payload_frame(f.id, p);
         ++tc.out_of_range;
         ++pc.out_of_range;
         note(range_event_, rx_realtime_ns, step_);
