@@ -26,6 +26,10 @@ imptrack_add_test(test_supervisor.cpp LABEL unit LIBS imptrack::firmware)
 # The firmware's run-time (firmware/include/imptrack/app/node.hpp) on the fake bus and clock.
 imptrack_add_test(test_node.cpp LABEL unit LIBS imptrack::firmware imptrack::hal_fake)
 target_include_directories(test_node PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+# The fault proxy's rules (sil/fault-proxy/rules.hpp) on frame sequences, no socket.
+if(TARGET imptrack::fault_rules)
+  imptrack_add_test(test_fault_rules.cpp LABEL unit LIBS imptrack::fault_rules)
+endif()
 
 # Bad input to the SIL programs, one ctest case per class (sil_bad_input.py): refused before
 # any bus is opened (or, for the bus class, on an interface that does not exist), so no vcan is
