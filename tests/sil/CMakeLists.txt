@@ -17,11 +17,16 @@ imptrack_add_command_test(sil_with_vcan_selftest LABEL sil TIMEOUT 400
 # One VM (or namespace) at a time: they share the two cores with every other test.
 set_tests_properties(sil_hal_socketcan_vcan sil_with_vcan_selftest PROPERTIES RESOURCE_LOCK vcan)
 
+# The launcher's session logic (sil/launch: readiness handshake, failures named with their stderr,
+# ordered stop, the kernel's receive lists) against stand-in programs; no bus, a few seconds.
+imptrack_add_command_test(sil_launch_session LABEL sil TIMEOUT 60
+  COMMAND /usr/bin/python3 "${CMAKE_CURRENT_SOURCE_DIR}/launch_session.py")
+
 # Error frames on the real kernel: injected with cansend (CAN_ERR_FLAG IDs), counted by the
 # firmware process and seen by candump.
 if(TARGET imptrack-fw-sil)
   imptrack_add_command_test(sil_error_frames LABEL sil TIMEOUT 300
-    COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/error-frames.sh" "${IMPTRACK_WITH_VCAN}"
+    COMMAND /usr/bin/python3 "${CMAKE_CURRENT_SOURCE_DIR}/error_frames.py" "${IMPTRACK_WITH_VCAN}"
             $<TARGET_FILE:imptrack-fw-sil> "${CMAKE_CURRENT_BINARY_DIR}/error-frames.out")
   set_tests_properties(sil_error_frames PROPERTIES RESOURCE_LOCK vcan)
 endif()
@@ -30,7 +35,7 @@ endif()
 # with a "failed" summary; fw-sil and the proxy write their JSON under its name at exit.
 if(TARGET imptrack-fw-sil)
   imptrack_add_command_test(sil_run_outputs LABEL sil TIMEOUT 300
-    COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/run-outputs.sh" "${IMPTRACK_WITH_VCAN}"
+    COMMAND /usr/bin/python3 "${CMAKE_CURRENT_SOURCE_DIR}/run_outputs.py" "${IMPTRACK_WITH_VCAN}"
             $<TARGET_FILE:imptrack-plant> $<TARGET_FILE:imptrack-fw-sil>
             $<TARGET_FILE:imptrack-fault-proxy> "${CMAKE_CURRENT_BINARY_DIR}/run-outputs.out")
   set_tests_properties(sil_run_outputs PROPERTIES RESOURCE_LOCK vcan)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # SIL end-to-end tests (ctest label sil). Usage: sil_e2e.sh lockstep_box|determinism|realtime OUTDIR
-# Runs sil/run-scenarios inside sil/bus/with-vcan and checks the outputs with check_sil.py.
+# Runs the SIL launcher (sil/launch/sil-launch scenarios) inside sil/bus/with-vcan and checks the outputs with check_sil.py.
 set -uo pipefail
 what=$1 out=$2
 root=${IMPTRACK_ROOT:?} bin=${IMPTRACK_BIN:?}
@@ -13,7 +13,7 @@ run() {  # run DIR ARGS... -- SCENARIOS...
   local dir=$1; shift
   mkdir -p "$dir"
   "$root/sil/bus/with-vcan" --rw "$out" --smp 2 --timeout 2200 --console-log "$out/vm-console.log" -- \
-    "$root/sil/run-scenarios" --bin "$bin" --out "$dir" "$@"
+    "$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$dir" "$@"
 }
 case "$what" in
   lockstep_box)
@@ -27,8 +27,8 @@ case "$what" in
     cat > "$out/twice.sh" <<EOS
 #!/usr/bin/env bash
 set -u
-"$root/sil/run-scenarios" --bin "$bin" --out "$out/a" --duration 10 -- nominal || exit 1
-"$root/sil/run-scenarios" --bin "$bin" --out "$out/b" --duration 10 -- nominal || exit 1
+"$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$out/a" --duration 10 -- nominal || exit 1
+"$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$out/b" --duration 10 -- nominal || exit 1
 EOS
     chmod +x "$out/twice.sh"
     "$root/sil/bus/with-vcan" --rw "$out" --smp 2 --timeout 1200 --console-log "$out/vm-console.log" -- "$out/twice.sh"

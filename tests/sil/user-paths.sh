@@ -3,8 +3,8 @@
 #   user-paths.sh WITH_VCAN BUILD_DIR OUTDIR
 # One with-vcan session (the VM here, a network namespace on a host with CAN) whose kernel has
 # CAN, and in it, as a user would run them:
-#   1. sil/bus/with-vcan --backend netns  -- sil/run-scenarios ...   (a private namespace)
-#   2. sil/bus/with-vcan --backend native -- sil/run-scenarios ...   (creates and removes a vcan)
+#   1. sil/bus/with-vcan --backend netns  -- sil/launch/sil-launch scenarios ...   (a private namespace)
+#   2. sil/bus/with-vcan --backend native -- sil/launch/sil-launch scenarios ...   (creates and removes a vcan)
 #   3. with-vcan --bus IFACE on an interface that is missing, down or not CAN: 125, named
 #   4. the README's vcan0 workflow: ip link add dev vcan0 type vcan && ip link set vcan0 up;
 #      tools/run-sil --bus vcan0; watched meanwhile by `candump -L -r 16777216 vcan0` and by
@@ -46,7 +46,7 @@ now() { date +%s.%N; }
 secs() { awk -v a="$1" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }'; }
 echo "session backend ${IMPTRACK_BUS_BACKEND:-?}, kernel $(uname -r)"
 
-# Outputs of one run-scenarios directory beyond check_sil.py: the signals CSV has a row per step.
+# Outputs of one launcher output directory beyond check_sil.py: the signals CSV has a row per step.
 check_outputs() { # dir name
   local d=$1 n=$2 steps rows
   steps=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['steps'])" "$d/$n.plant.json" 2> /dev/null)
@@ -58,7 +58,7 @@ check_outputs() { # dir name
 
 # 1. netns backend.
 t=$(now)
-"$wv" --backend netns --timeout 300 -- "$root/sil/run-scenarios" --bin "$bin" --out "$out/netns" --duration "$dur" -- nominal \
+"$wv" --backend netns --timeout 300 -- "$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$out/netns" --duration "$dur" -- nominal \
   2> "$out/netns.stderr"
 expect_rc 0 $? "with-vcan --backend netns: lockstep SIL, $dur s of plant time ($(secs "$t") s)"
 grep -q 'backend netns' "$out/netns.stderr" && [[ $(cat "$out/netns/backend" 2> /dev/null) == netns ]] \
@@ -68,7 +68,7 @@ check_outputs "$out/netns" nominal
 
 # 2. native backend: creates the missing interface, removes it afterwards.
 t=$(now)
-"$wv" --backend native --ifaces wvnative0 --timeout 300 -- "$root/sil/run-scenarios" --bin "$bin" --out "$out/native" \
+"$wv" --backend native --ifaces wvnative0 --timeout 300 -- "$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$out/native" \
   --duration "$dur" -- nominal 2> "$out/native.stderr"
 expect_rc 0 $? "with-vcan --backend native: lockstep SIL on a created wvnative0 ($(secs "$t") s)"
 grep -q 'backend native.*created wvnative0' "$out/native.stderr" && [[ $(cat "$out/native/backend" 2> /dev/null) == native ]] \
@@ -106,7 +106,10 @@ dump_pid=$!
 setsid bash -c 'candump -L -r 16777216 vcan0 | "$0" - --live 0.5 --dbc "$1" --bitrate 1M --json "$2/live.json" > "$2/live.txt" 2> "$2/live.err"' \
   "$timing" "$dbc" "$w" &
 live_pid=$!
-sleep 1  # candump has no ready signal; the frame counts below prove nothing was missed
+# Both watchers' sockets bound (the kernel's receive lists on vcan0, see sil/launch/candump.py);
+# the frame counts below prove nothing was missed.
+"$root/sil/launch/sil-launch" candump-ready --iface vcan0 --count 2 --timeout 30 \
+  || fail "the watchers' candumps did not bind to vcan0"
 t=$(now)
 "$root/tools/run-sil" --bus vcan0 --scenario nominal --duration "$rs_dur" --no-plots --out "$out/runsil" > "$out/runsil.stdout" 2> "$out/runsil.stderr"
 expect_rc 0 $? "tools/run-sil --bus vcan0 --scenario nominal --duration $rs_dur --no-plots ($(secs "$t") s)"

@@ -317,9 +317,9 @@ def sweeps(out, load):
                     "per_scenario_s_mean": statistics.mean(per) if per else None,
                     "plant_s_mean": plant_s / n if n else None,
                     "fixed_s": wall - sum(per) if per else None,
-                    "what": "wall: sil/run-scenarios in the guest (candump start, per scenario firmware "
+                    "what": "wall: sil/launch/sil-launch scenarios in the guest (candump start, per scenario firmware "
                             "start + plant run + firmware stop, log copy), VM boot not included; "
-                            "per_scenario: run-scenarios' own per-scenario time; fixed: the rest",
+                            "per_scenario: the launcher's own per-scenario time; fixed: the rest",
                     "all_ok": ok, "load": load.during(os.path.basename(d), sil=True),
                     "guest_cpu": guest_cpu(d)})
     res.sort(key=lambda e: e["scenarios"])
