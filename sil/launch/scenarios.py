@@ -1,6 +1,6 @@
 """SIL scenarios on an existing CAN interface (tools/run-sil runs it inside sil/bus/with-vcan,
 so the interface is a real kernel vcan). One bus session for the whole run: candump records
-every frame with kernel timestamps; per scenario the plant and then the firmware are started,
+every frame with kernel timestamps; per scenario the firmware and then the plant are started,
 each waited for by its --ready-fd handshake, the plant runs to its end, the firmware is
 stopped, and their outputs are kept.
 
@@ -40,7 +40,7 @@ def parser():
                     help="SCHED_FIFO priority 1..99, passed to plant and firmware")
     ap.add_argument("--mlockall", action="store_true", help="passed to plant and firmware")
     ap.add_argument("--ready-timeout", type=float, default=30.0,
-                    help="seconds the firmware has to become ready (default 30)")
+                    help="seconds each program has to become ready (default 30)")
     ap.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                     help="NAME (min, nominal, max, v0..v7) or NAME=beta,ktp,kf")
     return ap
@@ -86,15 +86,15 @@ def main(argv):
                 start = time.monotonic()
                 result = "ok"
                 try:
-                    # The plant first: it starts its cycle on the firmware's boot-up STATUS, which
-                    # the firmware sends once, when its port is open (in lockstep nothing else
-                    # until the first SENSOR); the plant's socket must be bound by then.
+                    # The firmware first, as a controller comes up before the machine moves: the
+                    # plant starts its cycle on a STATUS (the boot-up, or the 10 Hz announcement
+                    # an idle firmware repeats for a plant that starts later).
+                    f = s.start("firmware", [fw] + fw_args + ["--stats", out(".fw.json")],
+                                stderr=out(".fw.log"), rt=True)
                     p = s.start("plant", [plant, "--bus", a.bus] + q_args +
                                 ["--rate", a.rate, "--duration", a.duration] + mode_args +
                                 ["--csv", out(".csv"), "--summary", out(".plant.json")],
                                 stderr=out(".log"), rt=True)
-                    f = s.start("firmware", [fw] + fw_args + ["--stats", out(".fw.json")],
-                                stderr=out(".fw.log"), rt=True)
                     _, early = s.run_until([p], watch=[f])
                     if p.returncode != 0:
                         result = "FAILED"

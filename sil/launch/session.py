@@ -4,8 +4,8 @@ processes that end the run have ended or a deadline, stopped in reverse order (S
 SIGKILL after a grace), with exit codes, stderr tails and timings collected.
 
     with BusSession(out_dir, candump=["vcan0"]) as s:
-        plant = s.start("plant", [plant_bin, "--bus", "vcan0", ...], stderr=f"{out}/plant.log")
         fw = s.start("firmware", [fw_bin, "--bus", "vcan0", ...], stderr=f"{out}/fw.log")
+        plant = s.start("plant", [plant_bin, "--bus", "vcan0", ...], stderr=f"{out}/plant.log")
         s.run_until([plant], deadline_s=600, watch=[fw])
     # leaving the block stops fw, then candump, and moves the log to out_dir/candump.log
 
@@ -174,6 +174,8 @@ class BusSession:
         return False
 
     def _on_signal(self, signum, frame):
+        if self.closed:  # already stopping everything in order: let that finish
+            return
         raise KeyboardInterrupt(f"launcher received {signal.Signals(signum).name}")
 
     def note(self, msg):
@@ -237,11 +239,13 @@ class BusSession:
         """Starts argv as role and waits for its readiness (see the module's documentation).
         stderr/stdout: a path (created), or None (stderr: a file in the session's temporary
         directory, kept for the error message; stdout: inherited). rt=True appends the
-        session's --sched-fifo / --mlockall. Returns the Proc."""
+        session's --sched-fifo PRIO / --mlockall, rt=PRIO the same with this role's own
+        priority (a proxy below the firmware below the plant). Returns the Proc."""
         argv = list(argv)
-        if rt and self.sched_fifo is not None:
-            argv += ["--sched-fifo", str(self.sched_fifo)]
-        if rt and self.mlockall:
+        prio = rt if rt is not True and rt is not False else self.sched_fifo
+        if rt is not False and prio is not None:
+            argv += ["--sched-fifo", str(prio)]
+        if rt is not False and self.mlockall:
             argv += ["--mlockall"]
         if stderr is None:
             if self._local is None:

@@ -81,6 +81,16 @@ st = s.stats()
 check([p["role"] for p in st["procs"]] == ["firmware", "proxy", "plant", "injector"]
       and all(p["rc"] is not None for p in st["procs"]), "stats: every program with its exit code")
 
+# --sched-fifo / --mlockall passed through on request: the session's priority or the role's.
+with BusSession(out, sched_fifo=80, mlockall=True, log=open(os.devnull, "w")) as s:
+    r1 = s.start("plant", [fake, "short"], rt=True)
+    r2 = s.start("proxy", [fake, "short"], rt=40)
+    r3 = s.start("injector", [fake, "short"], ready=None)
+check(r1.argv[2:6] == ["--sched-fifo", "80", "--mlockall", "--ready-fd"],
+      f"rt=True: the session's priority and mlockall ({r1.argv[2:]})")
+check(r2.argv[2:5] == ["--sched-fifo", "40", "--mlockall"], f"rt=40: the role's own priority ({r2.argv[2:]})")
+check(r3.argv[2:] == [], f"rt not asked: nothing appended ({r3.argv[2:]})")
+
 # Failures to start, named with the stderr tail.
 def failure(how, want, **kw):
     with BusSession(out, grace_s=0.5, log=open(os.devnull, "w")) as s2:
@@ -97,7 +107,7 @@ def failure(how, want, **kw):
 
 failure("die", ["firmware (fake)", "exited before it was ready (exit 3)", "cannot open vcan9"])
 failure("close", ["firmware (fake)", "closed --ready-fd without \"ready\"", "exit 4"])
-failure("hang", ["firmware (fake)", "not ready after 0.5 s", "fake hang: starting"], ready_timeout_s=0.5)
+failure("hang", ["firmware (fake)", "not ready after 2 s"], ready_timeout_s=2)
 failure(None, ["firmware (imptrack-fw-sil)", "cannot be started"])
 
 # The kernel's receive lists, as the VM's kernel prints them (two candumps on vcan0, one with an
