@@ -336,8 +336,32 @@ class BusSession:
                         self.note(f"{p.role} still running at the deadline ({deadline_s:g} s): stopped")
                         self.stop(p)
                 return False, early
-            time.sleep(0.01)
+            left = 1.0 if t_end is None else max(0.0, min(1.0, t_end - time.monotonic()))
+            self._block_until_exit([p for p in enders + (watch if early is None and watch else [])
+                                    if p.alive()], left)
         return True, early
+
+    def _block_until_exit(self, procs, timeout):
+        """Sleeps until one of procs exits or timeout: on pidfds where the kernel has them (no
+        polling: in a real-time run the launcher shares the CPUs with the loop it watches),
+        else in 20 ms steps."""
+        fds = []
+        try:
+            for p in procs:
+                fds.append(os.pidfd_open(p.pid))
+        except (AttributeError, OSError):
+            for fd in fds:
+                os.close(fd)
+            time.sleep(min(timeout, 0.02))
+            return
+        try:
+            if fds:
+                select.select(fds, [], [], timeout)
+            else:
+                time.sleep(timeout)
+        finally:
+            for fd in fds:
+                os.close(fd)
 
     def signal(self, p, sig):
         """Sends sig to p (fault injection: SIGKILL, SIGSTOP, ...), recorded as an event."""
