@@ -30,11 +30,18 @@ else()
 endif()
 
 set(_out "${CMAKE_CURRENT_BINARY_DIR}/campaign")
-set(_cases baseline drop_1pct drop_10pct burst_5 burst_50 jitter_half_period duplicates
-  bitflip_0.1pct stuck_sensor sensor_out_of_range plant_restart fw_sigkill_restart
-  foreign_flood_10x)
+# The case names come from the case table the driver runs (one list, no copy to keep in step).
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cases.json")
+file(READ "${CMAKE_CURRENT_SOURCE_DIR}/cases.json" _table)
+string(JSON _n LENGTH "${_table}" cases)
+math(EXPR _last "${_n} - 1")
+set(_cases "")
+foreach(i RANGE ${_last})
+  string(JSON _name GET "${_table}" cases ${i} name)
+  list(APPEND _cases "${_name}")
+endforeach()
 
-# The campaign itself: 13 cases x 8000 plant steps in one VM (measured: see README).
+# The campaign itself: every case x 8000 plant steps in one VM (measured: see README).
 imptrack_add_command_test(fault_campaign LABEL fault TIMEOUT 3600
   COMMAND /usr/bin/python3 "${CMAKE_CURRENT_SOURCE_DIR}/run-campaign" --no-report
           --fw "${_fw}" --plant $<TARGET_FILE:imptrack-plant>
