@@ -2,7 +2,6 @@
 # CMakeLists.txt under IMPTRACK_BUILD_BENCH inside the not-cross-compiling block.
 #   imptrack-bench-micro   Google Benchmark micro-benchmarks (controller, axis cycle, codec, plant)
 #   imptrack-bench-loop    in-process closed-loop throughput + the export for scipy's dlsim
-#   imptrack_rt_preload    LD_PRELOAD library: SCHED_FIFO + mlockall for the real-time SIL runs
 find_package(benchmark QUIET)
 if(NOT benchmark_FOUND)
   message(WARNING "bench/ not built: Google Benchmark not found (Debian: libbenchmark-dev)")
@@ -20,9 +19,6 @@ add_executable(imptrack-bench-loop closed_loop.cpp)
 target_link_libraries(imptrack-bench-loop PRIVATE imptrack::firmware imptrack::model
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(imptrack-bench-loop PRIVATE -Wall -Wextra -Werror -Wshadow)
-
-add_library(imptrack_rt_preload SHARED rt_preload.c)
-target_compile_options(imptrack_rt_preload PRIVATE -Wall -Wextra -Werror)
 
 # One cheap smoke test (label bench, not timed): the micro-benchmark binary with a tiny minimum
 # time writes valid Google Benchmark JSON with every benchmark, and each replay check passed.

@@ -346,6 +346,19 @@ def jitter_from_log(path, can_id, nominal_us):
             "samples": len(dev), "frames": len(ts)}
 
 
+def granted_realtime(d):
+    """What each program of a real-time part was granted when asked for --sched-fifo and
+    --mlockall: the "realtime" object of its own stats JSON (a refusal is recorded there, the
+    run goes on), one entry per program that wrote one."""
+    res = []
+    for program, path in (("imptrack-plant", "nominal.plant.json"), ("imptrack-fw-sil", "nominal.fw.json")):
+        rt = (read_json(os.path.join(d, path)) or {}).get("realtime")
+        if isinstance(rt, dict):
+            res.append(dict(program=program, **{k: rt.get(k) for k in
+                            ("sched_fifo", "priority", "sched_errno", "mlockall", "mlockall_errno")}))
+    return res
+
+
 def realtime(out, load, wh):
     variants = {}
     for name in ("realtime-plain", "realtime-fifo"):
@@ -359,9 +372,9 @@ def realtime(out, load, wh):
         own = jitter_from_log(os.path.join(d, "candump.log"), 0x180, 1000.0)
         own_s = jitter_from_log(os.path.join(d, "candump.log"), 0x101, 1000.0)
         cj = cmd.get("jitter_us") or {}
-        granted = [json.loads(l) for l in (read_text(os.path.join(d, "rt-granted.jsonl")) or "").splitlines() if l.strip()]
         runs = plant_runs(d)
         fw = read_json(os.path.join(d, "nominal.fw.json")) or {}
+        granted = granted_realtime(d) if name == "realtime-fifo" else []
         variants[name] = {
             "jitter_us": {"p50": own["p50"] if own else None, "p99": cj.get("p99_abs"), "max": cj.get("max_abs")},
             "latency_us": {"p50": lat.get("p50"), "p99": lat.get("p99"), "max": lat.get("max")},
@@ -389,7 +402,7 @@ def realtime(out, load, wh):
     fifo = variants.get("realtime-fifo")
     return {"where": wh,
             "config": "as shipped: imptrack-plant --realtime and imptrack-fw-sil --realtime, "
-                      "default scheduling, no mlockall (the binaries have no option for either)",
+                      "default scheduling, no mlockall (neither --sched-fifo nor --mlockall given)",
             "jitter_us": head["jitter_us"], "latency_us": head["latency_us"],
             "what": "jitter: |period - 1000 us| of COMMAND (0x180, the firmware's control period), "
                     "periods > 1.5 ms counted as gaps and excluded; p99/max from imptrack-timing "
