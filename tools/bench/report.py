@@ -247,8 +247,9 @@ def sil_lockstep(out, load, wh):
                              "log (the stepping rate without process start-up)",
             "frames_ok": runs[0]["commands_matched"] == steps,
             "max_abs_error_m_last_10s": runs[0].get("max_abs_error_m_last_10s"),
-            "what": "imptrack-plant wall time (start to exit, in the guest) of one lockstep "
-                    "scenario, nominal q, delay 1, 1 kHz, with imptrack-fw-sil and candump on the bus",
+            "what": "imptrack-plant wall time (start to exit, in the guest; includes the firmware's "
+                    "start, which the plant waits for) of one lockstep scenario, nominal q, delay 1, "
+                    "1 kHz, with imptrack-fw-sil and candump on the bus",
             "load": load.during("lockstep", sil=True),
             "guest_cpu": guest_cpu(d)}
 
@@ -317,9 +318,10 @@ def sweeps(out, load):
                     "per_scenario_s_mean": statistics.mean(per) if per else None,
                     "plant_s_mean": plant_s / n if n else None,
                     "fixed_s": wall - sum(per) if per else None,
-                    "what": "wall: sil/run-scenarios in the guest (candump start, per scenario firmware "
-                            "start + plant run + firmware stop, log copy), VM boot not included; "
-                            "per_scenario: run-scenarios' own per-scenario time; fixed: the rest",
+                    "what": "wall: the part's SIL launcher session in the guest (tools/bench/sil_job.py: "
+                            "candump start, per scenario plant start + firmware start + plant run + "
+                            "firmware stop, log drain and copy), VM boot not included; "
+                            "per_scenario: the job's own per-scenario time; fixed: the rest",
                     "all_ok": ok, "load": load.during(os.path.basename(d), sil=True),
                     "guest_cpu": guest_cpu(d)})
     res.sort(key=lambda e: e["scenarios"])
