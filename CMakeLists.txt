@@ -8,6 +8,7 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake")
+include(ImptrackWarnings)  # imptrack::warnings: the warning policy every target links
 include(ImptrackFirmwareRules)
 include(ImptrackInstall)  # install rules, the imptrack CMake package (README "Installing")
 
@@ -34,3 +35,6 @@ if(NOT CMAKE_CROSSCOMPILING)
     add_subdirectory(bench)
   endif()
 endif()
+
+# Last: every compiled target above links the warning policy (else the configure step fails).
+imptrack_check_warnings()

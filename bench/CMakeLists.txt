@@ -14,15 +14,15 @@ find_package(nlohmann_json REQUIRED)
 add_executable(imptrack-bench-micro micro.cpp)
 target_link_libraries(imptrack-bench-micro PRIVATE imptrack::firmware imptrack::model
   benchmark::benchmark)
-target_compile_options(imptrack-bench-micro PRIVATE -Wall -Wextra -Werror -Wshadow)
+target_link_libraries(imptrack-bench-micro PRIVATE imptrack::warnings)
 
 add_executable(imptrack-bench-loop closed_loop.cpp)
 target_link_libraries(imptrack-bench-loop PRIVATE imptrack::firmware imptrack::model
   CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_options(imptrack-bench-loop PRIVATE -Wall -Wextra -Werror -Wshadow)
+target_link_libraries(imptrack-bench-loop PRIVATE imptrack::warnings)
 
 add_library(imptrack_rt_preload SHARED rt_preload.c)
-target_compile_options(imptrack_rt_preload PRIVATE -Wall -Wextra -Werror)
+target_link_libraries(imptrack_rt_preload PRIVATE imptrack::warnings)
 
 # One cheap smoke test (label bench, not timed): the micro-benchmark binary with a tiny minimum
 # time writes valid Google Benchmark JSON with every benchmark, and each replay check passed.

@@ -34,5 +34,6 @@ if(NOT CMAKE_CROSSCOMPILING)
   target_include_directories(imptrack_hal_fake PUBLIC
     "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/fake/include>")
   target_link_libraries(imptrack_hal_fake PUBLIC imptrack::hal)
-  target_compile_options(imptrack_hal_fake PRIVATE -Wall -Wextra -Werror -Wconversion)
+  target_link_libraries(imptrack_hal_fake PRIVATE imptrack::warnings)
+  target_compile_options(imptrack_hal_fake PRIVATE -Wconversion)  # stricter than the policy
 endif()

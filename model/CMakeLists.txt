@@ -3,4 +3,4 @@ add_library(imptrack_model STATIC src/linear.cpp src/hydraulic.cpp src/plant.cpp
 add_library(imptrack::model ALIAS imptrack_model)
 target_include_directories(imptrack_model PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/include")
 target_link_libraries(imptrack_model PUBLIC Eigen3::Eigen imptrack::firmware)
-target_compile_options(imptrack_model PRIVATE -Wall -Wextra -Werror -Wshadow)
+target_link_libraries(imptrack_model PRIVATE imptrack::warnings)

@@ -16,6 +16,7 @@ endif()
 
 # The link rules: definitions of malloc/new/printf/__cxa_throw/... that fail to link when used.
 add_library(imptrack_mcu_link_rules OBJECT common/forbidden_symbols.cpp)
+target_link_libraries(imptrack_mcu_link_rules PRIVATE imptrack::warnings)
 target_compile_options(imptrack_mcu_link_rules PRIVATE -Wno-builtin-declaration-mismatch -Wno-missing-attributes)
 
 # Start-up code (vector table, .data/.bss, FPU enable).
@@ -34,6 +35,7 @@ target_link_libraries(imptrack_targets_common INTERFACE imptrack::firmware)
 # Links an MCU executable with the start-up code, the link rules and the linker script.
 function(imptrack_mcu_executable name)
   add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE imptrack::warnings)
   target_sources(${name} PRIVATE $<TARGET_OBJECTS:imptrack_mcu_startup>
                                  $<TARGET_OBJECTS:imptrack_mcu_link_rules>)
   set_target_properties(${name} PROPERTIES SUFFIX ".elf" LINK_DEPENDS

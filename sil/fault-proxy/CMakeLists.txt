@@ -5,5 +5,5 @@ find_package(nlohmann_json REQUIRED)
 add_executable(imptrack-fault-proxy main.cpp)
 target_link_libraries(imptrack-fault-proxy PRIVATE imptrack::firmware imptrack::hal_socketcan
   imptrack::sil_cli CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_options(imptrack-fault-proxy PRIVATE -Wall -Wextra -Werror -Wshadow)
+target_link_libraries(imptrack-fault-proxy PRIVATE imptrack::warnings)
 imptrack_install_tool(imptrack-fault-proxy)

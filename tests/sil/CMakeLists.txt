@@ -5,7 +5,7 @@ set(IMPTRACK_WITH_VCAN "${PROJECT_SOURCE_DIR}/sil/bus/with-vcan")
 # hal_vcan_check: the SocketCAN backend against the kernel's vcan and the real candump.
 add_executable(hal_vcan_check hal_vcan_check.cpp)
 target_link_libraries(hal_vcan_check PRIVATE imptrack::hal_socketcan imptrack::hal_posix)
-target_compile_options(hal_vcan_check PRIVATE -Wall -Wextra -Werror)
+target_link_libraries(hal_vcan_check PRIVATE imptrack::warnings)
 
 set(_out "${CMAKE_CURRENT_BINARY_DIR}/hal_vcan_check.out")
 file(MAKE_DIRECTORY "${_out}")

@@ -52,6 +52,7 @@ endif()
 # Log generator for the performance script (tests/timing/perf_10m.sh); not a test.
 add_executable(timing_gen_log gen_timing_log.cpp)
 target_include_directories(timing_gen_log PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(timing_gen_log PRIVATE imptrack::warnings)
 
 # --live: a stream arriving through a pipe (summaries while it comes, the batch report at its
 # end), Ctrl-C on the pipeline, bad intervals.

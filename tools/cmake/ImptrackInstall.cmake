@@ -4,7 +4,7 @@
 #
 #   P/include/imptrack/...                       firmware core and HAL seam headers
 #   P/share/cmake/imptrack/                      imptrackConfig.cmake (+ version, targets,
-#                                                ImptrackFirmwareRules.cmake)
+#                                                ImptrackFirmwareRules.cmake, ImptrackWarnings.cmake)
 #   P/share/imptrack/imptrack.dbc                the bus protocol
 #   P/share/imptrack/toolchain/*.cmake           arm-none-eabi toolchain files
 #   P/share/imptrack/specs/hydraulic.toml        imptrack-design's default spec
@@ -67,6 +67,7 @@ function(imptrack_install_package)
   install(FILES "${PROJECT_BINARY_DIR}/imptrackConfig.cmake"
                 "${PROJECT_BINARY_DIR}/imptrackConfigVersion.cmake"
                 "${PROJECT_SOURCE_DIR}/tools/cmake/ImptrackFirmwareRules.cmake"
+                "${PROJECT_SOURCE_DIR}/tools/cmake/ImptrackWarnings.cmake"
           DESTINATION "${IMPTRACK_INSTALL_CMAKEDIR}")
 
   install(FILES "${PROJECT_SOURCE_DIR}/firmware/protocol/imptrack.dbc" DESTINATION "${IMPTRACK_INSTALL_DATADIR}")

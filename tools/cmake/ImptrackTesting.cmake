@@ -16,7 +16,8 @@ function(imptrack_add_test source)
   get_filename_component(name "${source}" NAME_WE)
   add_executable(${name} "${source}")
   target_link_libraries(${name} PRIVATE GTest::gtest_main ${T_LIBS})
-  target_compile_options(${name} PRIVATE -Wall -Wextra -ffp-contract=off)
+  target_link_libraries(${name} PRIVATE imptrack::warnings)
+  target_compile_options(${name} PRIVATE -ffp-contract=off)
   gtest_discover_tests(${name}
     TEST_PREFIX "${name}."
     PROPERTIES LABELS "${T_LABEL}" TIMEOUT ${T_TIMEOUT}
