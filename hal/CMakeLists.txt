@@ -4,6 +4,7 @@
 #   imptrack::hal_posix      the monotonic clock and absolute-deadline periodic sleep (Linux).
 #   imptrack::hal_socketcan  the SocketCAN backend (Linux): the only code including <linux/can.h>.
 #   imptrack::hal_fake       an in-process fake bus, for unit tests only (host builds).
+#   imptrack::hal_semihosting  Arm semihosting I/O, the PIL images' backend (Arm cross builds).
 # A program selects its CAN backend at build time by linking one of the backend libraries and
 # naming its port type (hal::SocketCanPort or hal::fake::FakeCanPort); generic code is templated
 # on the hal::CanPort concept, so there is no virtual dispatch.
@@ -36,4 +37,8 @@ if(NOT CMAKE_CROSSCOMPILING)
   target_link_libraries(imptrack_hal_fake PUBLIC imptrack::hal)
   target_link_libraries(imptrack_hal_fake PRIVATE imptrack::warnings)
   target_compile_options(imptrack_hal_fake PRIVATE -Wconversion)  # stricter than the policy
+endif()
+
+if(CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^arm")
+  add_subdirectory(semihosting)
 endif()

@@ -8,7 +8,6 @@ if(NOT IMPTRACK_MCU_TARGET)
 endif()
 
 set(_targets_dir "${CMAKE_CURRENT_SOURCE_DIR}")
-set(_hal_semihosting_dir "${PROJECT_SOURCE_DIR}/hal/semihosting")
 set(_linker_script "${_targets_dir}/${IMPTRACK_MCU_TARGET}.ld")
 if(NOT EXISTS "${_linker_script}")
   message(FATAL_ERROR "firmware/targets: no linker script for ${IMPTRACK_MCU_TARGET}")
@@ -23,10 +22,7 @@ target_compile_options(imptrack_mcu_link_rules PRIVATE -Wno-builtin-declaration-
 add_library(imptrack_mcu_startup OBJECT common/startup.cpp)
 imptrack_firmware_rules(imptrack_mcu_startup)
 
-# Target HAL backend: semihosting I/O (the PIL backend; a board port adds its CAN driver here).
-add_library(imptrack_hal_semihosting STATIC "${_hal_semihosting_dir}/semihosting.cpp")
-target_include_directories(imptrack_hal_semihosting PUBLIC "${_hal_semihosting_dir}/include")
-imptrack_firmware_rules(imptrack_hal_semihosting)
+# The target HAL backend, semihosting I/O (the PIL backend), is hal/semihosting (built by hal/).
 
 add_library(imptrack_targets_common INTERFACE)
 target_include_directories(imptrack_targets_common INTERFACE "${_targets_dir}/common/include")
@@ -54,7 +50,6 @@ endif()
 # -fstack-usage (.su next to the object) and -fcallgraph-info (.ci: the call graph with each
 # function's frame) feed the stack report of tools/mcu-report.
 target_compile_options(${_pil} PRIVATE -fstack-usage -fcallgraph-info=su)
-target_compile_options(imptrack_hal_semihosting PRIVATE -fstack-usage -fcallgraph-info=su)
 target_compile_options(imptrack_mcu_startup PRIVATE -fstack-usage -fcallgraph-info=su)
 imptrack_firmware_rules(${_pil})
 add_custom_command(TARGET ${_pil} POST_BUILD
