@@ -22,6 +22,7 @@ target_link_libraries(imptrack-bench-loop PRIVATE imptrack::firmware imptrack::m
 target_link_libraries(imptrack-bench-loop PRIVATE imptrack::warnings)
 
 add_library(imptrack_rt_preload SHARED rt_preload.c)
+add_library(imptrack::rt_preload ALIAS imptrack_rt_preload)
 target_link_libraries(imptrack_rt_preload PRIVATE imptrack::warnings)
 
 # One cheap smoke test (label bench, not timed): the micro-benchmark binary with a tiny minimum

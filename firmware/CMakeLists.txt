@@ -10,6 +10,7 @@ target_compile_features(imptrack_firmware INTERFACE cxx_std_20)
 # Compiles every controller instantiation under the firmware rules, so a violation of
 # -fno-exceptions, -fno-rtti or the warning set fails the build on every target.
 add_library(imptrack_firmware_check STATIC src/firmware_check.cpp)
+add_library(imptrack::firmware_check ALIAS imptrack_firmware_check)
 target_link_libraries(imptrack_firmware_check PRIVATE imptrack::firmware)
 imptrack_firmware_rules(imptrack_firmware_check)
 
