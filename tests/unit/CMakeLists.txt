@@ -1,3 +1,5 @@
+# The tree is formatted as tools/format (.clang-format, clang-format-14) formats it.
+imptrack_add_command_test(format_check LABEL unit TIMEOUT 300 COMMAND ${PROJECT_SOURCE_DIR}/tools/format --check)
 imptrack_add_test(test_fixed.cpp LABEL unit LIBS imptrack::firmware)
 imptrack_add_test(test_controller.cpp LABEL unit LIBS imptrack::firmware)
 imptrack_add_test(test_controller_reference.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
