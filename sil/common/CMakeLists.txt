@@ -15,4 +15,4 @@ add_library(imptrack_sil_runtime STATIC src/runtime.cpp)
 add_library(imptrack::sil_runtime ALIAS imptrack_sil_runtime)
 target_link_libraries(imptrack_sil_runtime PUBLIC imptrack::sil_cli imptrack::firmware
   imptrack::hal_socketcan imptrack::hal_posix nlohmann_json::nlohmann_json)
-target_compile_options(imptrack_sil_runtime PRIVATE -Wall -Wextra -Werror -Wshadow)
+target_link_libraries(imptrack_sil_runtime PRIVATE imptrack::warnings)

@@ -11,10 +11,10 @@ add_library(imptrack::fault_rules ALIAS imptrack_fault_rules)
 target_include_directories(imptrack_fault_rules PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(imptrack_fault_rules PUBLIC imptrack::firmware imptrack::hal imptrack::sil_cli
   imptrack::sil_runtime nlohmann_json::nlohmann_json)
-target_compile_options(imptrack_fault_rules PRIVATE -Wall -Wextra -Werror -Wshadow)
+target_link_libraries(imptrack_fault_rules PRIVATE imptrack::warnings)
 
 add_executable(imptrack-fault-proxy main.cpp options.cpp)
 target_link_libraries(imptrack-fault-proxy PRIVATE imptrack::fault_rules imptrack::sil_runtime
   CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_options(imptrack-fault-proxy PRIVATE -Wall -Wextra -Werror -Wshadow)
+target_link_libraries(imptrack-fault-proxy PRIVATE imptrack::warnings)
 imptrack_install_tool(imptrack-fault-proxy)
