@@ -335,7 +335,8 @@ def cmd_count(a):
         "full_cycle": stats([buses[k] for k in range(a.steps) if bus_running[k]]),
         "full_cycle_all": stats(buses),
         "crc8_frame": stats(crc_counts),
-        "full_cycle_note": "bus_cycle(): app::Axis::on_frame(REFERENCE) + on_frame(SENSOR) = "
+        "full_cycle_note": "bus_cycle(): app::Node::drain() (lockstep) receives REFERENCE and "
+                           "SENSOR from the port, app::Axis::on_frame each, COMMAND sent to the port = "
                            "2x decode (length, CRC-8) + E2E receiver check + plausibility + "
                            "supervision + conversion + step + conversion + encode COMMAND "
                            "(CRC-8); 'full_cycle' is over cycles whose COMMAND says running",
