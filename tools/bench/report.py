@@ -247,9 +247,8 @@ def sil_lockstep(out, load, wh):
                              "log (the stepping rate without process start-up)",
             "frames_ok": runs[0]["commands_matched"] == steps,
             "max_abs_error_m_last_10s": runs[0].get("max_abs_error_m_last_10s"),
-            "what": "imptrack-plant wall time (start to exit, in the guest; includes the firmware's "
-                    "start, which the plant waits for) of one lockstep scenario, nominal q, delay 1, "
-                    "1 kHz, with imptrack-fw-sil and candump on the bus",
+            "what": "imptrack-plant wall time (start to exit, in the guest) of one lockstep "
+                    "scenario, nominal q, delay 1, 1 kHz, with imptrack-fw-sil and candump on the bus",
             "load": load.during("lockstep", sil=True),
             "guest_cpu": guest_cpu(d)}
 
@@ -319,7 +318,7 @@ def sweeps(out, load):
                     "plant_s_mean": plant_s / n if n else None,
                     "fixed_s": wall - sum(per) if per else None,
                     "what": "wall: the part's SIL launcher session in the guest (tools/bench/sil_job.py: "
-                            "candump start, per scenario plant start + firmware start + plant run + "
+                            "candump start, per scenario firmware start + plant start and run + "
                             "firmware stop, log drain and copy), VM boot not included; "
                             "per_scenario: the job's own per-scenario time; fixed: the rest",
                     "all_ok": ok, "load": load.during(os.path.basename(d), sil=True),

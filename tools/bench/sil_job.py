@@ -111,28 +111,35 @@ def run_part(a, name, scenarios, realtime, duration, fifo):
                 out = lambda ext: os.path.join(d, sname + ext)  # noqa: E731
                 t_mono, result = time.monotonic(), "ok"
                 # The plant's own CPU time: RUSAGE_CHILDREN grows by a child's usage when it is
-                # reaped, and the plant is the only child reaped between these two readings
-                # (the firmware and candump are stopped later).
+                # reaped, and the plant is the only child reaped between the two readings (the
+                # firmware and candump are stopped later).
                 u0, s0 = children_cpu()
+                u1, s1 = u0, s0
                 p_t0 = time.time_ns()
                 p = f = None
                 try:
-                    # The plant first: it starts its cycle on the firmware's boot-up STATUS.
+                    # The firmware first, as tools/run-sil does (sil-launch scenarios): the plant
+                    # starts its cycle on a STATUS from it (the idle firmware repeats it at
+                    # 10 Hz), and its wall time is the plant's own run, as it always was.
+                    f = s.start("firmware", [fw_bin] + fw_args + ["--stats", out(".fw.json")],
+                                stderr=out(".fw.log"), rt=True)
+                    p_t0 = time.time_ns()
                     p = s.start("plant", [plant_bin, "--bus", a.bus] + q_args +
                                 ["--rate", "1000", "--duration", duration] + mode_args +
                                 ["--csv", out(".csv"), "--summary", out(".plant.json")],
                                 stderr=out(".log"), rt=True)
-                    f = s.start("firmware", [fw_bin] + fw_args + ["--stats", out(".fw.json")],
-                                stderr=out(".fw.log"), rt=True)
                     _, early = s.run_until([p], watch=[f])
                     if early is not None:
                         s.note(f"{sname}: firmware ended before the plant ({early.returncode})")
+                    # RUSAGE_CHILDREN now holds the plant (reaped by run_until), not the firmware.
+                    u1, s1 = children_cpu()
                 except LaunchError as e:
                     s.note(f"{sname}: {e}")
                     if p is not None:
                         s.stop(p)
                 p_t1 = time.time_ns()
-                u1, s1 = children_cpu()
+                if p is None or p.returncode is None:
+                    u1, s1 = u0, s0
                 if f is not None:
                     s.stop(f)
                 rc = p.returncode if p is not None else -1
