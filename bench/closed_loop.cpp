@@ -51,7 +51,8 @@ CtrlD linear_controller() {
   p.u_min = -kNoLimit;
   p.u_max = kNoLimit;
   CtrlD c;
-  if (CtrlD::create(p, c) != imptrack::ParamCheck::kOk) throw std::runtime_error("parameters rejected");
+  if (CtrlD::create(p, c) != imptrack::ParamCheck::kOk)
+    throw std::runtime_error("parameters rejected");
   return c;
 }
 
@@ -110,9 +111,11 @@ int main(int argc, char** argv) {
   CLI::App app{"imptrack in-process closed-loop throughput and the dlsim export"};
   app.add_option("--duration", duration_s, "simulated time, s")->capture_default_str();
   app.add_option("--repeat", repeat, "timed runs (the median counts)")->capture_default_str();
-  app.add_option("--export", export_path, "write the closed-loop matrices, input and C++ trajectory (JSON)");
+  app.add_option("--export", export_path,
+                 "write the closed-loop matrices, input and C++ trajectory (JSON)");
   app.add_option("--out", out_path, "write the timing results (JSON)");
-  app.add_option("--scaling", scaling_text, "comma-separated simulated durations for the scaling figures");
+  app.add_option("--scaling", scaling_text,
+                 "comma-separated simulated durations for the scaling figures");
   CLI11_PARSE(app, argc, argv);
   if (!(duration_s > 0) || repeat < 1) {
     std::fprintf(stderr, "imptrack-bench-loop: --duration must be > 0 and --repeat >= 1\n");
@@ -123,15 +126,17 @@ int main(int argc, char** argv) {
   (void)time_loop(std::min(duration_s, 1.0), 1);
   const Timing t = time_loop(duration_s, repeat);
   const double med = median(t.runs_s);
-  Json res = {{"what", "model::run_closed_loop, double, generated 1 kHz parameters, delay 1, nominal q, "
-                       "linear (limits +-1e30, no bus quantisation)"},
+  Json res = {{"what",
+               "model::run_closed_loop, double, generated 1 kHz parameters, delay 1, nominal q, "
+               "linear (limits +-1e30, no bus quantisation)"},
               {"rate_hz", hp::kRateHz},
               {"duration_s", duration_s},
               {"steps", t.steps},
               {"runs_s", t.runs_s},
               {"median_s", med},
               {"steps_per_s", static_cast<double>(t.steps) / med},
-              {"best_steps_per_s", static_cast<double>(t.steps) / *std::min_element(t.runs_s.begin(), t.runs_s.end())},
+              {"best_steps_per_s",
+               static_cast<double>(t.steps) / *std::min_element(t.runs_s.begin(), t.runs_s.end())},
               {"max_abs_error_m_last_10s", t.last.max_abs_error_window},
               {"peak_abs_u_v", t.last.peak_abs_u}};
 
@@ -143,7 +148,9 @@ int main(int argc, char** argv) {
       const double d = std::stod(item);
       const Timing ts = time_loop(d, std::max(1, std::min(repeat, 9)));
       const double m = median(ts.runs_s);
-      sc.push_back({{"duration_s", d}, {"steps", ts.steps}, {"median_s", m},
+      sc.push_back({{"duration_s", d},
+                    {"steps", ts.steps},
+                    {"median_s", m},
                     {"steps_per_s", static_cast<double>(ts.steps) / m}});
     }
     res["scaling"] = sc;
@@ -152,7 +159,8 @@ int main(int argc, char** argv) {
   if (!export_path.empty()) {
     // The same loop as one linear system (see the header comment).
     const auto s = model::hydraulic_model(model::kQNominal);
-    const model::DiscretePlant plant(s.a, s.b, s.d, s.c, 1.0 / hp::kRateHz, model::SineDisturbance{});
+    const model::DiscretePlant plant(s.a, s.b, s.d, s.c, 1.0 / hp::kRateHz,
+                                     model::SineDisturbance{});
     const Eigen::MatrixXd& pp = plant.phi();    // 6 x 6
     const Eigen::VectorXd& gp = plant.gamma();  // 6
     const auto& k = hp::kDouble;

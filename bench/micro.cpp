@@ -35,11 +35,11 @@ namespace {
 
 namespace hp = imptrack::params::hydraulic_1khz;
 namespace proto = imptrack::protocol;
-using imptrack::Scaling;
 using imptrack::from_double;
+using imptrack::Scaling;
 using imptrack::to_double;
 
-constexpr long kWarm = 30000;  // steady state: start recording at t = 30 s
+constexpr long kWarm = 30000;       // steady state: start recording at t = 30 s
 constexpr std::size_t kLen = 4096;  // recorded cycles (a multiple of the 16-step alive counter)
 constexpr double kRefAmplitude = 0.02, kRefOmega = 0.2;
 
@@ -62,7 +62,7 @@ struct CtrlTrace {
   using Ctrl = imptrack::Controller<V, C, 3, 2>;
   Ctrl start;  // the controller at t = kWarm T
   std::vector<StepInput<V>> in;
-  std::vector<double> u;  // recorded commands, for the replay check
+  std::vector<double> u;        // recorded commands, for the replay check
   std::vector<double> plant_u;  // the commands the plant received (delay 1), for plant_step
   std::vector<imptrack::model::DiscretePlant> plant_start;  // one element: the plant at kWarm T
   bool replay_ok = false;
@@ -201,7 +201,8 @@ AxisTrace<V, C> make_axis_trace(const imptrack::ControllerParams<V, C, 3, 2>& p,
     const bool sent = a.on_frame(proto::SensorMsg::kId, tr.frames[i].sensor, proto::kFrameLen, out);
     if (!sent || std::memcmp(out, tr.commands[i].data(), 8) != 0) tr.replay_ok = false;
   }
-  if (!a.running() || a.counters().safe_state_entries != tr.start.front().counters().safe_state_entries) {
+  if (!a.running() ||
+      a.counters().safe_state_entries != tr.start.front().counters().safe_state_entries) {
     tr.replay_ok = false;
   }
   return tr;
@@ -364,10 +365,13 @@ int main(int argc, char** argv) {
                                [](benchmark::State& s) { bm_controller_step(s, cx); });
   benchmark::RegisterBenchmark("axis_cycle/double",
                                [](benchmark::State& s) { bm_axis_cycle(s, axis_trace_double()); });
-  benchmark::RegisterBenchmark("axis_cycle/float", [](benchmark::State& s) { bm_axis_cycle(s, af); });
-  benchmark::RegisterBenchmark("axis_cycle/fixed", [](benchmark::State& s) { bm_axis_cycle(s, ax); });
+  benchmark::RegisterBenchmark("axis_cycle/float",
+                               [](benchmark::State& s) { bm_axis_cycle(s, af); });
+  benchmark::RegisterBenchmark("axis_cycle/fixed",
+                               [](benchmark::State& s) { bm_axis_cycle(s, ax); });
   benchmark::RegisterBenchmark("encode/sensor", [](benchmark::State& s) { bm_encode(s, sensors); });
-  benchmark::RegisterBenchmark("encode/command", [](benchmark::State& s) { bm_encode(s, commands); });
+  benchmark::RegisterBenchmark("encode/command",
+                               [](benchmark::State& s) { bm_encode(s, commands); });
   benchmark::RegisterBenchmark("decode_e2e/sensor", [](benchmark::State& s) { bm_decode_e2e(s); });
   benchmark::RegisterBenchmark("plant_step", [](benchmark::State& s) { bm_plant_step(s, cd); });
 

@@ -60,7 +60,8 @@ Status FakeCanPort::open(FakeCanBus& bus, const CanConfig& cfg) {
     return {Errc::kInvalidArgument, EINVAL, "open"};
   }
   if (bus.name() != cfg.interface) return {Errc::kNoSuchInterface, ENODEV, "ioctl(SIOCGIFINDEX)"};
-  if (cfg.require_up && !bus.is_up()) return {Errc::kInterfaceDown, ENETDOWN, "ioctl(SIOCGIFFLAGS)"};
+  if (cfg.require_up && !bus.is_up())
+    return {Errc::kInterfaceDown, ENETDOWN, "ioctl(SIOCGIFFLAGS)"};
   std::copy(cfg.filters, cfg.filters + cfg.filter_count, filters_);
   filter_count_ = cfg.filter_count;
   error_mask_ = cfg.error_mask & can_err::kAll;

@@ -80,8 +80,7 @@ void write_u32(std::uint32_t v) noexcept {
 }
 
 void exit(int status) noexcept {
-  (void)trap(kSysExit,
-                   status == 0 ? kAdpStoppedApplicationExit : kAdpStoppedRunTimeErrorUnknown);
+  (void)trap(kSysExit, status == 0 ? kAdpStoppedApplicationExit : kAdpStoppedRunTimeErrorUnknown);
   for (;;) {
   }
 }

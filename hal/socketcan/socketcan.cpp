@@ -91,7 +91,9 @@ Status check_interface(const char* name, bool require_up, int& ifindex) noexcept
 
 }  // namespace
 
-SocketCanPort::SocketCanPort(SocketCanPort&& other) noexcept { *this = static_cast<SocketCanPort&&>(other); }
+SocketCanPort::SocketCanPort(SocketCanPort&& other) noexcept {
+  *this = static_cast<SocketCanPort&&>(other);
+}
 
 SocketCanPort& SocketCanPort::operator=(SocketCanPort&& other) noexcept {
   if (this != &other) {
@@ -126,15 +128,18 @@ Status SocketCanPort::apply_generic_options(const CanConfig& cfg) noexcept {
       return s;
     }
   }
-  if (Status s = set_opt(fd_, SOL_SOCKET, SO_RXQ_OVFL, one, "setsockopt(SO_RXQ_OVFL)"); !s) return s;
+  if (Status s = set_opt(fd_, SOL_SOCKET, SO_RXQ_OVFL, one, "setsockopt(SO_RXQ_OVFL)"); !s)
+    return s;
   drop_count_enabled_ = true;
   if (cfg.rcvbuf_bytes > 0) {
-    if (Status s = set_opt(fd_, SOL_SOCKET, SO_RCVBUF, cfg.rcvbuf_bytes, "setsockopt(SO_RCVBUF)"); !s) {
+    if (Status s = set_opt(fd_, SOL_SOCKET, SO_RCVBUF, cfg.rcvbuf_bytes, "setsockopt(SO_RCVBUF)");
+        !s) {
       return s;
     }
   }
   if (cfg.sndbuf_bytes > 0) {
-    if (Status s = set_opt(fd_, SOL_SOCKET, SO_SNDBUF, cfg.sndbuf_bytes, "setsockopt(SO_SNDBUF)"); !s) {
+    if (Status s = set_opt(fd_, SOL_SOCKET, SO_SNDBUF, cfg.sndbuf_bytes, "setsockopt(SO_SNDBUF)");
+        !s) {
       return s;
     }
   }
@@ -152,11 +157,13 @@ Status SocketCanPort::open(const CanConfig& cfg) noexcept {
   close();
   if (cfg.interface == nullptr) return {Errc::kInvalidArgument, EINVAL, "open: no interface name"};
   const std::size_t n = strnlen(cfg.interface, IFNAMSIZ);
-  if (n == 0 || n >= IFNAMSIZ) return {Errc::kInvalidArgument, EINVAL, "open: interface name length"};
+  if (n == 0 || n >= IFNAMSIZ)
+    return {Errc::kInvalidArgument, EINVAL, "open: interface name length"};
   if (cfg.filter_count > kMaxFilters || (cfg.filter_count > 0 && cfg.filters == nullptr)) {
     return {Errc::kInvalidArgument, EINVAL, "open: filters"};
   }
-  if (cfg.send_retry_wait_ns < 0) return {Errc::kInvalidArgument, EINVAL, "open: send_retry_wait_ns"};
+  if (cfg.send_retry_wait_ns < 0)
+    return {Errc::kInvalidArgument, EINVAL, "open: send_retry_wait_ns"};
 
   int ifindex = 0;
   if (Status s = check_interface(cfg.interface, cfg.require_up, ifindex); !s) return s;
@@ -195,15 +202,21 @@ Status SocketCanPort::open(const CanConfig& cfg) noexcept {
     }
   }
   const can_err_mask_t err_mask = cfg.error_mask & CAN_ERR_MASK;
-  if (Status s = set_opt(fd_, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, err_mask, "setsockopt(CAN_RAW_ERR_FILTER)"); !s) {
+  if (Status s =
+          set_opt(fd_, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, err_mask, "setsockopt(CAN_RAW_ERR_FILTER)");
+      !s) {
     return fail(s);
   }
   const int loopback = cfg.loopback ? 1 : 0;
-  if (Status s = set_opt(fd_, SOL_CAN_RAW, CAN_RAW_LOOPBACK, loopback, "setsockopt(CAN_RAW_LOOPBACK)"); !s) {
+  if (Status s =
+          set_opt(fd_, SOL_CAN_RAW, CAN_RAW_LOOPBACK, loopback, "setsockopt(CAN_RAW_LOOPBACK)");
+      !s) {
     return fail(s);
   }
   const int own = cfg.receive_own ? 1 : 0;
-  if (Status s = set_opt(fd_, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, own, "setsockopt(CAN_RAW_RECV_OWN_MSGS)"); !s) {
+  if (Status s = set_opt(fd_, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, own,
+                         "setsockopt(CAN_RAW_RECV_OWN_MSGS)");
+      !s) {
     return fail(s);
   }
   if (Status s = apply_generic_options(cfg); !s) return fail(s);
@@ -220,7 +233,8 @@ Status SocketCanPort::open(const CanConfig& cfg) noexcept {
 Status SocketCanPort::adopt(int fd, const CanConfig& cfg) noexcept {
   close();
   if (fd < 0) return {Errc::kInvalidArgument, EBADF, "adopt"};
-  if (cfg.send_retry_wait_ns < 0) return {Errc::kInvalidArgument, EINVAL, "adopt: send_retry_wait_ns"};
+  if (cfg.send_retry_wait_ns < 0)
+    return {Errc::kInvalidArgument, EINVAL, "adopt: send_retry_wait_ns"};
   fd_ = fd;
   const char* name = cfg.interface != nullptr ? cfg.interface : "";
   const std::size_t n = strnlen(name, sizeof(ifname_) - 1);
@@ -284,7 +298,8 @@ Status SocketCanPort::receive(CanFrame& frame, RxInfo& info, std::int64_t timeou
   return receive_impl(frame, info, monotonic_ns() + timeout_ns, false, false);
 }
 
-Status SocketCanPort::receive_until(CanFrame& frame, RxInfo& info, std::int64_t deadline_ns) noexcept {
+Status SocketCanPort::receive_until(CanFrame& frame, RxInfo& info,
+                                    std::int64_t deadline_ns) noexcept {
   return receive_impl(frame, info, deadline_ns, false, false);
 }
 
@@ -293,8 +308,9 @@ Status SocketCanPort::receive_impl(CanFrame& frame, RxInfo& info, std::int64_t d
   if (fd_ < 0) return {Errc::kNotOpen, EBADF, "receive"};
   // Room for an FD frame so that a wrong-size record is seen as such rather than truncated.
   alignas(can_frame) unsigned char buf[sizeof(canfd_frame)];
-  alignas(cmsghdr) unsigned char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(timeval)) +
-                                         CMSG_SPACE(sizeof(std::uint32_t)) + 64];
+  alignas(
+      cmsghdr) unsigned char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(timeval)) +
+                                     CMSG_SPACE(sizeof(std::uint32_t)) + 64];
   for (;;) {
     iovec iov{buf, sizeof(buf)};
     msghdr msg{};

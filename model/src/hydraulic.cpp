@@ -34,8 +34,8 @@ std::vector<Scenario> named_scenarios(std::string_view name) {
 
 StateSpace hydraulic_model(const Q& q, const HydraulicConstants& k) {
   StateSpace s;
-  s.a << 0.0, 1.0, 0.0,                                       //
-      0.0, -k.damping / k.mass, k.area / k.mass,              //
+  s.a << 0.0, 1.0, 0.0,                           //
+      0.0, -k.damping / k.mass, k.area / k.mass,  //
       0.0, -4.0 * q.beta * k.area / k.volume, -4.0 * q.beta * q.ktp / k.volume;
   s.b << 0.0, 0.0, 4.0 * q.beta * q.kf * k.spool_gain / k.volume;
   s.d << 0.0, -1.0 / k.mass, 0.0;

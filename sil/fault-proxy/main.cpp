@@ -74,7 +74,8 @@ int main(int argc, char** argv) {
   // The JSON file is created now: an unwritable path is bad input, found before the buses.
   sil::OutputFile json_out;
   std::string err;
-  if (!opt.json_path.empty() && !json_out.open(opt.json_path, err)) fp::kCheck.usage("--json: " + err);
+  if (!opt.json_path.empty() && !json_out.open(opt.json_path, err))
+    fp::kCheck.usage("--json: " + err);
 
   sil::install_stop_handlers();
   const sil::RealtimeReport realtime = opt.launch.apply_realtime(kProg);
@@ -133,7 +134,8 @@ int main(int argc, char** argv) {
 
   nlohmann::json j = engine.results_json();
   j["config"] = fp::config_json(opt, engine);
-  j["kernel_drops"] = {{"a", port[0].stats().rx_kernel_drops}, {"b", port[1].stats().rx_kernel_drops}};
+  j["kernel_drops"] = {{"a", port[0].stats().rx_kernel_drops},
+                       {"b", port[1].stats().rx_kernel_drops}};
   j["realtime"] = sil::to_json(realtime);
   int rc = sil::kExitOk;
   if (json_out.is_open() && !sil::write_and_commit(json_out, j.dump(2) + "\n", err)) {

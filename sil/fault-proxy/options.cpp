@@ -37,8 +37,9 @@ Options parse_options(int argc, char** argv) {
   app.add_option("--seed", c.seed, "seed of every random decision")->capture_default_str();
   app.add_option("--from", c.from_s, with_range("fault window start", lim::kPlantTime))
       ->capture_default_str();
-  auto* until_opt = app.add_option(
-      "--until", until_s, with_range("fault window end, after --from (default: none)", lim::kPlantTime));
+  auto* until_opt =
+      app.add_option("--until", until_s,
+                     with_range("fault window end, after --from (default: none)", lim::kPlantTime));
   app.add_option("--drop", o.drop_specs, "DIR:ID:P random drop, P in [0, 1] (repeatable)");
   app.add_option("--burst", o.burst_specs,
                  "DIR:ID:T:N drop N consecutive frames from plant time T, T in " +
@@ -47,10 +48,12 @@ Options parse_options(int argc, char** argv) {
   app.add_option("--jitter-us", c.jitter_us,
                  with_range("delay every frame by U(0, J), per-ID order kept", lim::kDelayUs));
   app.add_option("--duplicate", o.dup_specs, "DIR:ID:P duplicate, P in [0, 1] (repeatable)");
-  app.add_option("--duplicate-delay-us", c.dup_delay_us, with_range("delay of the copy", lim::kDelayUs))
+  app.add_option("--duplicate-delay-us", c.dup_delay_us,
+                 with_range("delay of the copy", lim::kDelayUs))
       ->capture_default_str();
   app.add_option("--bitflip", o.flip_specs, "DIR:ID:P flip one data bit, P in [0, 1] (repeatable)");
-  app.add_flag("--stuck-sensor", stuck, "SENSOR values frozen in the window (valid CRC, counter advances)");
+  app.add_flag("--stuck-sensor", stuck,
+               "SENSOR values frozen in the window (valid CRC, counter advances)");
   auto* ro = app.add_option("--range-sensor", range_pos,
                             with_range("SENSOR position forced to this value", lim::kRangeSensor));
   app.add_option("--time-scale", c.time_scale,
@@ -107,8 +110,9 @@ Options parse_options(int argc, char** argv) {
   o.launch.check(kCheck);
   c.stuck_sensor = stuck;
   if (range) c.range_sensor_m = range_pos;
-  c.flood_side = o.flood_side == "a" ? FloodSide::kA : o.flood_side == "b" ? FloodSide::kB
-                                                                             : FloodSide::kBoth;
+  c.flood_side = o.flood_side == "a"   ? FloodSide::kA
+                 : o.flood_side == "b" ? FloodSide::kB
+                                       : FloodSide::kBoth;
   c.drops = parse_all(o.drop_specs, "--drop", false);
   c.bursts = parse_all(o.burst_specs, "--burst", true);
   c.dups = parse_all(o.dup_specs, "--duplicate", false);

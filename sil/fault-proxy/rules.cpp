@@ -121,7 +121,8 @@ ParsedRule parse_burst(const std::string& spec) {
     return refuse("--burst N must be an integer in " + sil::range_text(lim::kBurstFrames) +
                   ", got '" + f[3] + "'");
   }
-  if (static_cast<double>(n) < lim::kBurstFrames.lo || static_cast<double>(n) > lim::kBurstFrames.hi) {
+  if (static_cast<double>(n) < lim::kBurstFrames.lo ||
+      static_cast<double>(n) > lim::kBurstFrames.hi) {
     return refuse("--burst N must be an integer in " + sil::range_text(lim::kBurstFrames) +
                   ", got " + std::to_string(std::min<unsigned long long>(n, LLONG_MAX)));
   }
@@ -132,11 +133,16 @@ ParsedRule parse_burst(const std::string& spec) {
 // ---- results ----------------------------------------------------------------------------------
 
 nlohmann::json Counts::to_json() const {
-  return {{"received", received},         {"forwarded", forwarded},
-          {"dropped_random", dropped_random}, {"dropped_burst", dropped_burst},
-          {"delayed", delayed},           {"duplicated", duplicated},
-          {"corrupted", corrupted},       {"stuck", stuck},
-          {"out_of_range", out_of_range}, {"send_failures", send_failures}};
+  return {{"received", received},
+          {"forwarded", forwarded},
+          {"dropped_random", dropped_random},
+          {"dropped_burst", dropped_burst},
+          {"delayed", delayed},
+          {"duplicated", duplicated},
+          {"corrupted", corrupted},
+          {"stuck", stuck},
+          {"out_of_range", out_of_range},
+          {"send_failures", send_failures}};
 }
 
 nlohmann::json Event::to_json() const {
@@ -160,9 +166,10 @@ Engine::Engine(Config cfg)
       jitter_ns_(static_cast<std::int64_t>(cfg_.jitter_us * 1e3)),
       dup_delay_ns_(static_cast<std::int64_t>(cfg_.dup_delay_us * 1e3)),
       // F x the frame rate on the wall clock: one round per 1 / (F x rate / time scale) s.
-      flood_period_ns_(flood_on_ ? static_cast<std::int64_t>(
-                                       1e9 * cfg_.time_scale / (cfg_.flood_factor * cfg_.rate_hz) + 0.5)
-                                 : 0),
+      flood_period_ns_(flood_on_
+                           ? static_cast<std::int64_t>(
+                                 1e9 * cfg_.time_scale / (cfg_.flood_factor * cfg_.rate_hz) + 0.5)
+                           : 0),
       from_step_(static_cast<long>(cfg_.from_s * cfg_.rate_hz + 0.5)),
       until_step_(cfg_.until_s ? static_cast<long>(*cfg_.until_s * cfg_.rate_hz + 0.5) : LONG_MAX),
       burst_left_(cfg_.bursts.size(), -1),
@@ -318,7 +325,8 @@ void Engine::on_frame(int dir, hal::CanFrame f, std::int64_t rx_realtime_ns, std
     if (r.matches(dir, f.id) && u01(draw(seed, kDup, dir, f.id, idx)) < r.p) {
       ++tc.duplicated;
       ++pc.duplicated;
-      enqueue(dir, f, corrupted, now_ns, delay + dup_delay_ns_, out);  // a corrupted copy counts again
+      enqueue(dir, f, corrupted, now_ns, delay + dup_delay_ns_,
+              out);  // a corrupted copy counts again
       touched = true;
       break;
     }
@@ -402,8 +410,10 @@ nlohmann::json Engine::results_json() const {
     dj["per_id"] = ids;
     j[dir_name(d)] = dj;
   }
-  j["flood"] = {{"a_sent", flood_sent_[0]}, {"b_sent", flood_sent_[1]},
-                {"a_failed", flood_failed_[0]}, {"b_failed", flood_failed_[1]},
+  j["flood"] = {{"a_sent", flood_sent_[0]},
+                {"b_sent", flood_sent_[1]},
+                {"a_failed", flood_failed_[0]},
+                {"b_failed", flood_failed_[1]},
                 {"period_ns", flood_period_ns_}};
   j["steps_seen"] = step_ + 1;
   j["first_frame_realtime_ns"] = first_frame_rt_;

@@ -38,7 +38,14 @@ constexpr int kB2A = 1;  // firmware -> plant (COMMAND 0x180, STATUS 0x6F0)
 const char* dir_name(int dir);
 
 // Fault kinds, as streams of the counter-based generator.
-enum Stream : std::uint64_t { kDrop = 1, kDup = 2, kFlip = 3, kFlipBit = 4, kJitter = 5, kFlood = 6 };
+enum Stream : std::uint64_t {
+  kDrop = 1,
+  kDup = 2,
+  kFlip = 3,
+  kFlipBit = 4,
+  kJitter = 5,
+  kFlood = 6
+};
 
 std::uint64_t splitmix64(std::uint64_t x);
 // The random word of one decision.
@@ -67,8 +74,8 @@ struct Rule {
   int dir = -1;          // -1 both
   std::int64_t id = -1;  // -1 any ('*')
   double p = 0.0;
-  double t = 0.0;        // burst: start, plant time s
-  long n = 0;            // burst: frames
+  double t = 0.0;  // burst: start, plant time s
+  long n = 0;      // burst: frames
   // '*' spares SYNC 0x070: in bus-paced runs SYNC stands in for the firmware's own cycle timer,
   // which a bus fault cannot take away; naming 0x070 faults it.
   bool matches(int d, std::uint32_t fid) const {

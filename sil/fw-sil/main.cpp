@@ -63,12 +63,13 @@ struct Options {
 imptrack::app::NodeConfig node_config(const Options& opt) {
   using imptrack::app::NodeMode;
   imptrack::app::NodeConfig cfg;
-  cfg.mode = opt.sync == "frame" ? NodeMode::kSyncFrame
-             : !opt.realtime      ? NodeMode::kLockstep
+  cfg.mode = opt.sync == "frame"   ? NodeMode::kSyncFrame
+             : !opt.realtime       ? NodeMode::kLockstep
              : opt.sync == "timer" ? NodeMode::kTimer
                                    : NodeMode::kSensorSync;
   cfg.period_ns = static_cast<std::int64_t>(1e9 / opt.rate_hz + 0.5);
-  cfg.sensor_timeout_ns = static_cast<std::int64_t>(opt.timeout_periods * static_cast<double>(cfg.period_ns));
+  cfg.sensor_timeout_ns =
+      static_cast<std::int64_t>(opt.timeout_periods * static_cast<double>(cfg.period_ns));
   cfg.sync_timeout_ns = static_cast<std::int64_t>(opt.sync_timeout_s * 1e9);
   cfg.idle_timeout_ns = static_cast<std::int64_t>(opt.idle_timeout_s * 1e9);
   cfg.duration_ns = opt.duration_s > 0 ? static_cast<std::int64_t>(opt.duration_s * 1e9) : 0;
@@ -97,15 +98,17 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, 2>&
 
   hal::SystemClock clock;
   imptrack::app::Node<AxisT, hal::SocketCanPort, hal::SystemClock> node(axis, port, clock,
-                                                                         node_config(opt));
-  node.start();                           // the boot-up STATUS
+                                                                        node_config(opt));
+  node.start();                            // the boot-up STATUS
   launch.signal_ready("imptrack-fw-sil");  // port open, boot-up sent: the loop starts now
   (void)node.serve([] { return imptrack::sil::stop_requested(); });
 
   const auto& n = node.counters();
   const auto& c = axis.counters();
   nlohmann::json j = {{"arith", opt.arith},
-                      {"mode", opt.sync == "frame" ? "sync-frame" : opt.realtime ? "realtime" : "lockstep"},
+                      {"mode", opt.sync == "frame" ? "sync-frame"
+                               : opt.realtime      ? "realtime"
+                                                   : "lockstep"},
                       {"sync", opt.realtime || opt.sync == "frame" ? opt.sync : "sensor"},
                       {"sync_errors", n.sync_errors},
                       {"sync_losses", n.sync_losses},
@@ -168,7 +171,8 @@ void validate(const Options& o, const CLI::App& app, const imptrack::sil::Checke
   }
   if (!o.realtime && o.sync == "timer") ck.usage("--sync timer applies to --realtime only");
   auto only = [&](const char* opt, bool allowed, const char* mode) {
-    if (app.count(opt) > 0 && !allowed) ck.usage(std::string(opt) + " applies to " + mode + " only");
+    if (app.count(opt) > 0 && !allowed)
+      ck.usage(std::string(opt) + " applies to " + mode + " only");
   };
   only("--rate", o.realtime, "--realtime");
   only("--duration", o.realtime, "--realtime");

@@ -42,12 +42,12 @@ struct LoopConfig {
   std::string bus;  // named in the failure reason
   double rate_hz = 1000.0;
   long steps = 0;
-  long window_start = 0;  // first step of the error statistics
-  int delay = 1;          // lockstep
-  double time_scale = 1.0;  // realtime
-  int substeps = 1;         // realtime; the plant is discretised at 1 / (rate x substeps)
-  double cycle_timeout_s = 0.05;    // sync frames
-  double command_timeout_s = 5.0;   // lockstep
+  long window_start = 0;           // first step of the error statistics
+  int delay = 1;                   // lockstep
+  double time_scale = 1.0;         // realtime
+  int substeps = 1;                // realtime; the plant is discretised at 1 / (rate x substeps)
+  double cycle_timeout_s = 0.05;   // sync frames
+  double command_timeout_s = 5.0;  // lockstep
   double wait_firmware_s = 10.0;
   double ref_amplitude = 0.02, ref_omega = 0.2;
   double u_limit = 10.0;

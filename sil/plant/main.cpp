@@ -57,7 +57,8 @@ int run(int argc, char** argv) {
   ck.real("--disturbance offset", dv[2], plant::lim::kForceOffset);
   const model::SineDisturbance dist{dv[0], dv[1], dv[2]};
   if (!model::QBox{}.contains(q)) {
-    std::fprintf(stderr, "imptrack-plant: warning: q = (%g, %g, %g) is outside the box of Table 2\n",
+    std::fprintf(stderr,
+                 "imptrack-plant: warning: q = (%g, %g, %g) is outside the box of Table 2\n",
                  q.beta, q.ktp, q.kf);
   }
 
@@ -106,7 +107,8 @@ int run(int argc, char** argv) {
   if (csv.is_open()) plant::write_csv_header(csv.get());
 
   plant::PlantLoop<hal::SocketCanPort> loop(cfg, port, dp, csv.is_open() ? csv.get() : nullptr);
-  launch.signal_ready("imptrack-plant");  // port open: the loop (first the firmware's boot-up) starts
+  launch.signal_ready(
+      "imptrack-plant");  // port open: the loop (first the firmware's boot-up) starts
   plant::LoopResult res = loop.run();
 
   const plant::Stats& st = res.stats;
@@ -116,7 +118,9 @@ int run(int argc, char** argv) {
   }
   const plant::RunInfo info{o.name,
                             q,
-                            o.sync_frames ? "sync-frames" : o.realtime ? "realtime" : "lockstep",
+                            o.sync_frames ? "sync-frames"
+                            : o.realtime  ? "realtime"
+                                          : "lockstep",
                             o.rate_hz,
                             o.realtime ? o.time_scale : 0.0,
                             o.realtime ? -1 : o.delay,
@@ -125,7 +129,8 @@ int run(int argc, char** argv) {
                                                res.grid_overruns, realtime, failure);
   if (!failure.empty()) std::fprintf(stderr, "imptrack-plant: run failed: %s\n", failure.c_str());
   const int rc = plant::commit_outputs(csv, summary, j, !failure.empty());
-  std::fprintf(stderr, "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e m, peak |u| = %.3f V\n",
+  std::fprintf(stderr,
+               "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e m, peak |u| = %.3f V\n",
                o.name.c_str(), st.steps, o.window_s, st.max_abs_error_window, st.peak_abs_u);
   return rc;
 }

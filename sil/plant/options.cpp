@@ -17,7 +17,8 @@ void add_options(CLI::App& app, Options& o) {
                  "explicit q: beta,ktp,kf (overrides --scenario); each within ten times the box "
                  "of Table 2 (outside the box: a warning)");
   app.add_option("--name", o.name, "scenario name in outputs (default: the scenario)");
-  app.add_option("--rate", o.rate_hz, with_range("control rate", lim::kRate))->capture_default_str();
+  app.add_option("--rate", o.rate_hz, with_range("control rate", lim::kRate))
+      ->capture_default_str();
   app.add_option("--duration", o.duration_s, with_range("simulated time", lim::kDuration))
       ->capture_default_str();
   app.add_option("--delay", o.delay, "lockstep: samples between SENSOR(k) and its command acting")
@@ -54,14 +55,16 @@ void add_options(CLI::App& app, Options& o) {
                             "(0: don't)",
                             lim::kWaitFirmware))
       ->capture_default_str();
-  app.add_option("--ref-amplitude", o.ref_amplitude, with_range("y_r amplitude", lim::kRefAmplitude))
+  app.add_option("--ref-amplitude", o.ref_amplitude,
+                 with_range("y_r amplitude", lim::kRefAmplitude))
       ->capture_default_str();
   app.add_option("--ref-omega", o.ref_omega,
                  with_range("y_r frequency (and below pi x --rate)", lim::kOmega))
       ->capture_default_str();
   app.add_option("--disturbance", o.disturbance_text,
                  "F_L = offset + amplitude sin(omega t): amplitude,omega,offset (N, rad/s, N); "
-                 "amplitude " + imptrack::sil::range_text(lim::kForce) + ", omega " +
+                 "amplitude " +
+                     imptrack::sil::range_text(lim::kForce) + ", omega " +
                      imptrack::sil::range_text(lim::kOmega) + ", offset " +
                      imptrack::sil::range_text(lim::kForceOffset))
       ->capture_default_str();
@@ -129,15 +132,17 @@ void validate(const Options& o, const CLI::App& app, const imptrack::sil::Checke
   ck.integer("--substeps", o.substeps, kSubsteps);
   ck.integer("--command-loss-periods", o.command_loss_periods, kCommandLossPeriods);
   if (o.realtime && 1e9 / o.rate_hz * o.time_scale / o.substeps < 1000.0) {
-    ck.usage("--realtime: the wall-clock sub-step 1/--rate x --time-scale / --substeps must be at "
-             "least 1 us, got " +
-             imptrack::sil::format_number(1e9 / o.rate_hz * o.time_scale / o.substeps) + " ns");
+    ck.usage(
+        "--realtime: the wall-clock sub-step 1/--rate x --time-scale / --substeps must be at "
+        "least 1 us, got " +
+        imptrack::sil::format_number(1e9 / o.rate_hz * o.time_scale / o.substeps) + " ns");
   }
   // Options of one mode given in another would be silently ignored: refuse them.
   if (o.sync_frames && o.realtime) ck.usage("--sync-frames and --realtime exclude each other");
   const bool paced = o.sync_frames || o.realtime;
   auto only = [&](const char* opt, bool allowed, const char* mode) {
-    if (app.count(opt) > 0 && !allowed) ck.usage(std::string(opt) + " applies to " + mode + " only");
+    if (app.count(opt) > 0 && !allowed)
+      ck.usage(std::string(opt) + " applies to " + mode + " only");
   };
   only("--time-scale", o.realtime, "--realtime");
   only("--substeps", o.realtime, "--realtime");

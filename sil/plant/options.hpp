@@ -22,7 +22,7 @@ struct Options {
   double duration_s = 60.0;
   int delay = 1;
   bool realtime = false;
-  double time_scale = 1.0;  // realtime: wall-clock seconds per simulated second
+  double time_scale = 1.0;   // realtime: wall-clock seconds per simulated second
   bool sync_frames = false;  // paced by the firmware's STATUS after a SYNC frame
   double cycle_timeout_s = 0.05;
   std::string csv_path;
@@ -54,7 +54,7 @@ constexpr Range kRefAmplitude{0.0, 0.2, "m"};  // SENSOR's position range is +-0
 constexpr Range kOmega{0.0, 1000.0, "rad/s"};
 constexpr Range kForce{0.0, 1e5, "N"};
 constexpr Range kForceOffset{-1e5, 1e5, "N"};
-constexpr Range kULimit{1e-3, 16.38, "V"};  // COMMAND's ValveVoltage range is +-16.384 V
+constexpr Range kULimit{1e-3, 16.38, "V"};      // COMMAND's ValveVoltage range is +-16.384 V
 constexpr Range kNoisePosition{0.0, 0.2, "m"};  // beyond a signal's range noise is meaningless
 constexpr Range kNoiseVelocity{0.0, 0.8, "m/s"};
 constexpr Range kNoisePressure{0.0, 1.6e7, "Pa"};

@@ -18,12 +18,12 @@ namespace imptrack::plant {
 struct Stats {
   long steps = 0;
   long sensor_frames = 0;
-  long command_frames = 0;       // valid COMMAND frames received
-  long commands_matched = 0;     // answered the SENSOR of this cycle
-  long commands_unmatched = 0;   // valid but for another cycle (late or duplicated)
-  long command_bad = 0;          // CRC or length errors
+  long command_frames = 0;      // valid COMMAND frames received
+  long commands_matched = 0;    // answered the SENSOR of this cycle
+  long commands_unmatched = 0;  // valid but for another cycle (late or duplicated)
+  long command_bad = 0;         // CRC or length errors
   long foreign_frames = 0;
-  long timeouts = 0;             // lockstep: COMMAND(k) missing after the timeout
+  long timeouts = 0;  // lockstep: COMMAND(k) missing after the timeout
   long send_failures = 0;
   long fault_resets = 0;         // supervisor role: EnableRequest pulses after a firmware fault
   long command_loss_events = 0;  // realtime: reactions to missing commands

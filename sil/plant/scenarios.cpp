@@ -16,8 +16,7 @@ void parse_random_list(const std::string& spec, unsigned long long& n, unsigned 
   const std::string what = "--list random:N:SEED (N an integer in " +
                            imptrack::sil::range_text(lim::kListCount) +
                            ", SEED an unsigned integer)";
-  if (colon == std::string::npos ||
-      !imptrack::sil::parse_unsigned(body.substr(0, colon), n) ||
+  if (colon == std::string::npos || !imptrack::sil::parse_unsigned(body.substr(0, colon), n) ||
       !imptrack::sil::parse_unsigned(body.substr(colon + 1), seed)) {
     ck.usage(what + ", got '" + spec + "'");
   }
@@ -42,10 +41,10 @@ std::vector<model::Scenario> list_scenarios(const std::string& spec,
     list.reserve(n);
     for (unsigned long long i = 0; i < n; ++i) {
       const double a = u01(), b = u01(), c = u01();
-      list.push_back({"r" + std::to_string(i),
-                      {box.lo.beta + a * (box.hi.beta - box.lo.beta),
-                       box.lo.ktp + b * (box.hi.ktp - box.lo.ktp),
-                       box.lo.kf + c * (box.hi.kf - box.lo.kf)}});
+      list.push_back(
+          {"r" + std::to_string(i),
+           {box.lo.beta + a * (box.hi.beta - box.lo.beta),
+            box.lo.ktp + b * (box.hi.ktp - box.lo.ktp), box.lo.kf + c * (box.hi.kf - box.lo.kf)}});
     }
   } else {
     std::stringstream names(spec);  // a comma-separated list of sets
@@ -72,7 +71,8 @@ model::Q run_q(Options& o, const imptrack::sil::Checker& ck) {
     if (o.name.empty()) o.name = "custom";
   } else {
     const auto s = model::named_scenarios(o.scenario);
-    if (s.size() != 1) ck.usage("--scenario: unknown or not a single scenario: '" + o.scenario + "'");
+    if (s.size() != 1)
+      ck.usage("--scenario: unknown or not a single scenario: '" + o.scenario + "'");
     q = s[0].q;
     if (o.name.empty()) o.name = s[0].name;
   }

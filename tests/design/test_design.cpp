@@ -17,12 +17,12 @@
 
 #include "design.hpp"
 #include "imptrack/model/closed_loop.hpp"
-#include "quantise.hpp"
 #include "imptrack/model/controller_design.hpp"
 #include "imptrack/model/hydraulic.hpp"
 #include "imptrack/model/linear.hpp"
 #include "imptrack/params/hydraulic_1khz.hpp"
 #include "imptrack/scaling.hpp"
+#include "quantise.hpp"
 #include "spec.hpp"
 
 using namespace imptrack;
@@ -63,7 +63,8 @@ TEST(Paper, GainsFromEpsReproduced) {
   const Chain ch = find_chain(spec());
   const auto f = gains_from_eps(ch, spec().paper_eps);
   ASSERT_EQ(f.size(), 5u);
-  for (std::size_t i = 0; i < 5; ++i) EXPECT_NEAR(f[i], kPaperGains[i], 5e-6 * std::abs(kPaperGains[i])) << i;
+  for (std::size_t i = 0; i < 5; ++i)
+    EXPECT_NEAR(f[i], kPaperGains[i], 5e-6 * std::abs(kPaperGains[i])) << i;
 }
 
 TEST(Paper, EpsIntervalsContainPaperValues) {
@@ -103,15 +104,20 @@ TEST(Certificate, ClosedLoopPolynomialMatchesPaperEq25) {
   const Poly p = closed_loop_poly(spec(), kPaperGains);
   const auto q = spec().to_q(t);
   const double q1 = q[0], q2 = q[1], q3 = q[2];
-  const double V = 468.0 / 1e6, A = 633.0 / 1e6, b = 1000, m = 12, ku = 0.0406e-3, d1 = 0, d2 = 0.04;
-  const double f11 = kPaperGains[0], f12 = kPaperGains[1], f21 = kPaperGains[2], f22 = kPaperGains[3],
-               f23 = kPaperGains[4];
+  const double V = 468.0 / 1e6, A = 633.0 / 1e6, b = 1000, m = 12, ku = 0.0406e-3, d1 = 0,
+               d2 = 0.04;
+  const double f11 = kPaperGains[0], f12 = kPaperGains[1], f21 = kPaperGains[2],
+               f22 = kPaperGains[3], f23 = kPaperGains[4];
   const double w = q2 - f23 * ku * q3, mV = m * V;
   const double g[6] = {
       1.0,
       d1 + (4 * m * q1 * w + b * V) / mV,
-      (4 * A * A * q1 - 4 * A * f22 * ku * q1 * q3 + 4 * b * q1 * w + 4 * d1 * m * q1 * w + b * d1 * V + d2 * m * V) / mV,
-      (4 * A * A * d1 * q1 - 4 * A * (f21 + d1 * f22) * ku * q1 * q3 + 4 * d2 * m * q1 * w + b * (4 * d1 * q1 * w + d2 * V)) / mV,
+      (4 * A * A * q1 - 4 * A * f22 * ku * q1 * q3 + 4 * b * q1 * w + 4 * d1 * m * q1 * w +
+       b * d1 * V + d2 * m * V) /
+          mV,
+      (4 * A * A * d1 * q1 - 4 * A * (f21 + d1 * f22) * ku * q1 * q3 + 4 * d2 * m * q1 * w +
+       b * (4 * d1 * q1 * w + d2 * V)) /
+          mV,
       (4 * q1 * (b * d2 * w + A * A * d2 - A * (f12 + d1 * f21 + d2 * f22) * ku * q3)) / mV,
       -4 * A * (f11 + d2 * f21) * ku * q1 * q3 / mV};
   for (int i = 0; i < 6; ++i) {
@@ -152,7 +158,8 @@ TEST(Sampled, InaccurateDiscretisationIsNotComputableNotStable) {
   for (double ts : {1e10, 1e30, 1e305}) {
     const double rho = analyze_sampled(spec(), kPaperGains, ts, 1, 3, false).rho;
     EXPECT_TRUE(std::isinf(rho)) << ts << ": " << rho;
-    EXPECT_TRUE(std::isinf(spectral_radius(sd_closed_loop(spec(), kPaperGains, vertices_t(spec())[0], ts, 1))));
+    EXPECT_TRUE(std::isinf(
+        spectral_radius(sd_closed_loop(spec(), kPaperGains, vertices_t(spec())[0], ts, 1))));
   }
   const RateRange rr = rate_range(spec());
   EXPECT_NEAR(rr.lo, 0.2 / 3.14159265358979323846, 1e-12);  // Nyquist of y_r = 0.02 sin(0.2 t)
@@ -167,9 +174,11 @@ namespace {
 // Zero-order hold by the plain Taylor series, independent of the tool's and the model library's
 // exponential (no balancing, no Pade): exp(A T) = sum (A T)^k / k!,
 // int_0^T exp(A s) ds B = sum A^k T^(k+1) / (k+1)! B.
-void zoh_series(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double t, Eigen::MatrixXd& ad, Eigen::MatrixXd& bd) {
+void zoh_series(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double t, Eigen::MatrixXd& ad,
+                Eigen::MatrixXd& bd) {
   const Eigen::Index n = a.rows();
-  Eigen::MatrixXd term = Eigen::MatrixXd::Identity(n, n), iterm = Eigen::MatrixXd::Identity(n, n) * t;
+  Eigen::MatrixXd term = Eigen::MatrixXd::Identity(n, n),
+                  iterm = Eigen::MatrixXd::Identity(n, n) * t;
   ad = term;
   Eigen::MatrixXd ie = iterm;
   for (int k = 1; k < 80; ++k) {
@@ -214,7 +223,8 @@ TEST(Discretisation, ToolLoopMatchesSeriesExpansion) {
         ASSERT_EQ(tool.rows(), m.rows());
         for (Eigen::Index i = 0; i < m.rows(); ++i) {
           for (Eigen::Index j = 0; j < m.cols(); ++j) {
-            EXPECT_NEAR(tool(i, j), m(i, j), 1e-9 * std::max(1e-9, std::abs(m(i, j)))) << i << "," << j << " T " << ts;
+            EXPECT_NEAR(tool(i, j), m(i, j), 1e-9 * std::max(1e-9, std::abs(m(i, j))))
+                << i << "," << j << " T " << ts;
           }
         }
       }
@@ -267,7 +277,8 @@ TEST(Header, SynthesizedDesignStableAt1000RandomQ) {
       m(5, 3 + a) = h::kDouble.c_c[a];
     }
     for (int j = 0; j < 3; ++j) m(5, j) = h::kDouble.f2[j];
-    const double rho = Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues().cwiseAbs().maxCoeff();
+    const double rho =
+        Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues().cwiseAbs().maxCoeff();
     worst = std::max(worst, rho);
     worst_ct = std::max(worst_ct, max_re(ct_loop(q, f)));
   }
@@ -353,9 +364,11 @@ TEST(Header, ShortCoefficientLoopStableAt1000RandomQ) {
     m.block(3, 0, 2, 3) = q.gam * p.c;
     m.block(5, 3, 1, 2) = q.cc;
     m.block(5, 0, 1, 3) = q.f2;
-    worst = std::max(worst, Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues().cwiseAbs().maxCoeff());
+    worst = std::max(
+        worst, Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues().cwiseAbs().maxCoeff());
   }
-  std::printf("short coefficients: worst sampled-data spectral radius over 1000 random q %.9f\n", worst);
+  std::printf("short coefficients: worst sampled-data spectral radius over 1000 random q %.9f\n",
+              worst);
   EXPECT_LT(worst, 1.0);
 }
 
@@ -371,7 +384,8 @@ TEST(Quantise, ExactCompensatorTracksExactly) {
   EXPECT_TRUE(qa.ct.cert.certified);
   EXPECT_LT(qa.sd.rho, 1.0);
   EXPECT_NEAR(qa.ref_d_q[1], s.ref_d[1], 1e-9 * s.ref_d[1]);
-  for (std::size_t i = 0; i < f.size(); ++i) EXPECT_NEAR(qa.f_q[i], f[i], 1e-6 * std::abs(f[i]) + 1e-12) << i;
+  for (std::size_t i = 0; i < f.size(); ++i)
+    EXPECT_NEAR(qa.f_q[i], f[i], 1e-6 * std::abs(f[i]) + 1e-12) << i;
 }
 
 TEST(Quantise, SteadyErrorMatchesASimulationOnTheReferencePath) {
@@ -402,29 +416,34 @@ TEST(Quantise, SteadyErrorMatchesASimulationOnTheReferencePath) {
   ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c)), ParamCheck::kOk);
   model::LoopSpec spec;
   ASSERT_EQ(qa.steady_error_worst_q.size(), 3u);  // physical q (beta, ktp, kf) of the worst case
-  spec.q = model::Q{qa.steady_error_worst_q[0], qa.steady_error_worst_q[1], qa.steady_error_worst_q[2]};
+  spec.q =
+      model::Q{qa.steady_error_worst_q[0], qa.steady_error_worst_q[1], qa.steady_error_worst_q[2]};
   spec.duration_s = 140.0;
   spec.window_s = 40.0;  // more than one period of the 0.2 rad/s sine
   const auto r = model::run_closed_loop(c, spec);
-  spec.q = model::Q{qa0.steady_error_worst_q[0], qa0.steady_error_worst_q[1], qa0.steady_error_worst_q[2]};
+  spec.q = model::Q{qa0.steady_error_worst_q[0], qa0.steady_error_worst_q[1],
+                    qa0.steady_error_worst_q[2]};
   spec.disturbance.amplitude = 0.0;
   Controller<double, double, 3, 2> c0;
   ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c0)), ParamCheck::kOk);
   const auto r0 = model::run_closed_loop(c0, spec);
-  std::printf("steady error: tool %.6e m, simulation %.6e m (Phi_21 perturbed by 1e-3); without the "
-              "disturbance: tool %.6e m, simulation %.6e m\n", qa.steady_error, r.max_abs_error_window,
-              qa0.steady_error, r0.max_abs_error_window);
+  std::printf(
+      "steady error: tool %.6e m, simulation %.6e m (Phi_21 perturbed by 1e-3); without the "
+      "disturbance: tool %.6e m, simulation %.6e m\n",
+      qa.steady_error, r.max_abs_error_window, qa0.steady_error, r0.max_abs_error_window);
   EXPECT_NEAR(r0.max_abs_error_window, qa0.steady_error, 0.02 * qa0.steady_error);
   auto s1 = s;
   s1.ref_x0.assign(s.ref_x0.size(), 0.0);
   const auto qa1 = design::analyze_quantised(s1, f, q, ts, 1);
-  spec.q = model::Q{qa1.steady_error_worst_q[0], qa1.steady_error_worst_q[1], qa1.steady_error_worst_q[2]};
+  spec.q = model::Q{qa1.steady_error_worst_q[0], qa1.steady_error_worst_q[1],
+                    qa1.steady_error_worst_q[2]};
   spec.disturbance.amplitude = 1000.0;
   spec.ref_amplitude = 0.0;
   Controller<double, double, 3, 2> c1;
   ASSERT_EQ((Controller<double, double, 3, 2>::create(p, c1)), ParamCheck::kOk);
   const auto r1 = model::run_closed_loop(c1, spec);
-  std::printf("disturbance only: tool %.6e m, simulation %.6e m\n", qa1.steady_error, r1.max_abs_error_window);
+  std::printf("disturbance only: tool %.6e m, simulation %.6e m\n", qa1.steady_error,
+              r1.max_abs_error_window);
   // Asserted on the reference path only. With the load disturbance the in-process plant's
   // result differs (disturbance alone: tool 2.0e-10 m, simulation 5.1e-11 m, printed above):
   // an open finding about the spec's disturbance exosystem against the plant's, invisible with
@@ -491,25 +510,35 @@ TEST(SpecErrors, NamedFields) {
   EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"1/k\"]]")), "plant.A[0][0]");
   EXPECT_EQ(field_of(replaced(kGood, "b = [1]", "b = [1, 2]")), "plant.b");
   EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[-1")), "(file)");  // malformed TOML
-  EXPECT_EQ(field_of(replaced(kGood, "[[uncertain]]\nname = \"k\"\nmin = 1\nmax = 2\n", "uncertain = []\n")), "uncertain");
+  EXPECT_EQ(field_of(replaced(kGood, "[[uncertain]]\nname = \"k\"\nmin = 1\nmax = 2\n",
+                              "uncertain = []\n")),
+            "uncertain");
   // unknown keys in every table, named with the table
-  EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0.0]\n[target]\nu_limt = 2.0")), "target.u_limt");
+  EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0.0]\n[target]\nu_limt = 2.0")),
+            "target.u_limt");
   EXPECT_EQ(field_of(replaced(kGood, "max = 2", "max = 2\nnomnal = 1")), "uncertain[0].nomnal");
   EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0.0]\nxo = [1.0]")), "reference.xo");
   EXPECT_EQ(field_of(replaced(kGood, "c = [1]", "c = [1]\nstate = [\"y\"]")), "plant.state");
   EXPECT_EQ(field_of("titel = \"x\"\n" + std::string(kGood)), "titel");
   // limits: nesting, degree, sizes
-  EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"" + std::string(65, '(') + "k" + std::string(65, ')') + "\"]]")),
-            "plant.A[0][0]");
-  EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"" + std::string(64, '(') + "k" + std::string(64, ')') + "\"]]")),
+  EXPECT_EQ(
+      field_of(replaced(kGood, "A = [[-1]]",
+                        "A = [[\"" + std::string(65, '(') + "k" + std::string(65, ')') + "\"]]")),
+      "plant.A[0][0]");
+  EXPECT_EQ(
+      field_of(replaced(kGood, "A = [[-1]]",
+                        "A = [[\"" + std::string(64, '(') + "k" + std::string(64, ')') + "\"]]")),
+      "(accepted)");
+  EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"" + std::string(10001, '-') + "k\"]]")),
             "(accepted)");
-  EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"" + std::string(10001, '-') + "k\"]]")), "(accepted)");
   EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"k^8\"]]")), "(accepted)");
   EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"k^8*k\"]]")), "plant.A[0][0]");
   EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"(k^4)^3\"]]")), "plant.A[0][0]");
   EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0, 0, 0, 0, 0, 0, 0]")), "reference.d");
-  EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0.0]\n[target]\nrate_hz = 1e-30")), "target.rate_hz");
-  EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0.0]\n[target]\nrate_hz = 2e6")), "target.rate_hz");
+  EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0.0]\n[target]\nrate_hz = 1e-30")),
+            "target.rate_hz");
+  EXPECT_EQ(field_of(replaced(kGood, "d = [0.0]", "d = [0.0]\n[target]\nrate_hz = 2e6")),
+            "target.rate_hz");
   EXPECT_EQ(field_of(replaced(kGood, "A = [[-1]]", "A = [[\"1e200*1e200\"]]")), "plant.A[0][0]");
   EXPECT_EQ(field_of(replaced(kGood, "name = \"k\"", "name = \"k k\"")), "uncertain[0].name");
 }
@@ -525,7 +554,9 @@ TEST(SpecErrors, DidYouMeanAndOneLine) {
     parse_spec_toml(replaced(kGood, "A = [[-1]]", "A = [[\"kk\"]]"), "inline");
     FAIL() << "accepted";
   } catch (const SpecError& e) {
-    EXPECT_NE(std::string(e.what()).find("unknown name 'kk' (did you mean 'k'?)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("unknown name 'kk' (did you mean 'k'?)"),
+              std::string::npos)
+        << e.what();
   }
   try {
     parse_spec_toml("[plant\nx = 1\n", "inline");
@@ -602,7 +633,8 @@ TEST(StepIntervals, LowRatesBoundedAndReported) {
     ASSERT_EQ(iv.size(), 5u);
     for (const auto& si : iv) {
       EXPECT_LE(si.boxes, kStepAttempts * kStepBoxBudget) << rate << " step " << si.step;
-      EXPECT_LE(si.max_pending, 1 + 40 * static_cast<long>(spec().l() + 1)) << rate << " step " << si.step;
+      EXPECT_LE(si.max_pending, 1 + 40 * static_cast<long>(spec().l() + 1))
+          << rate << " step " << si.step;
       EXPECT_FALSE(si.status.empty());
       EXPECT_TRUE(si.certified || si.status.rfind("not proven", 0) == 0) << si.status;
       EXPECT_TRUE(si.given_inside) << rate << " step " << si.step;
@@ -662,10 +694,12 @@ TEST(Generality, OtherReferenceModels) {
     std::string d, x0;
     std::size_t r;
   };
-  for (const Case& c : {Case{"[0.0]", "[0.01]", 1}, Case{"[0.0, 0.04, 0.0]", "[0.01, 0.004, 0.0]", 3}}) {
+  for (const Case& c :
+       {Case{"[0.0]", "[0.01]", 1}, Case{"[0.0, 0.04, 0.0]", "[0.01, 0.004, 0.0]", 3}}) {
     std::string text = replaced(base, "d = [0.0, 0.04]", "d = " + c.d);
     text = replaced(text, "x0 = [0.0, 0.004]", "x0 = " + c.x0);
-    text = replaced(text, "x0 = [0.0, 200.0]", "x0 = " + std::string(c.r == 1 ? "[1000.0]" : "[0.0, 200.0, 0.0]"));
+    text = replaced(text, "x0 = [0.0, 200.0]",
+                    "x0 = " + std::string(c.r == 1 ? "[1000.0]" : "[0.0, 200.0, 0.0]"));
     text = replaced(text, "eps = [0.5, 0.25, 0.012, 6e-9, 0.0007]", "");
     const Spec s = parse_spec_toml(text, "inline");
     ASSERT_EQ(s.r(), c.r);
@@ -697,13 +731,15 @@ TEST(Generality, OtherReferenceModels) {
 TEST(Report, JsonHasTheIssueFields) {
   const std::string out = testing::TempDir() + "design_report.json";
   std::remove(out.c_str());
-  const std::string cmd = std::string(IMPTRACK_DESIGN_TOOL) + " analyze --spec " + IMPTRACK_SPEC +
-                          " --gains=-1428.57,-714.286,-357.143,-17.1429,-8.57143e-6 --rate 1000 --delay 1 --json " +
-                          out + " > /dev/null";
+  const std::string cmd =
+      std::string(IMPTRACK_DESIGN_TOOL) + " analyze --spec " + IMPTRACK_SPEC +
+      " --gains=-1428.57,-714.286,-357.143,-17.1429,-8.57143e-6 --rate 1000 --delay 1 --json " +
+      out + " > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   std::ifstream in(out);
   const auto j = nlohmann::json::parse(in);
-  for (const char* g : {"f11", "f12", "f21", "f22", "f23"}) EXPECT_TRUE(j["gains"][g].is_number()) << g;
+  for (const char* g : {"f11", "f12", "f21", "f22", "f23"})
+    EXPECT_TRUE(j["gains"][g].is_number()) << g;
   EXPECT_EQ(j["eps"].size(), 5u);
   EXPECT_TRUE(j["continuous"]["certified"].is_boolean());
   EXPECT_TRUE(j["continuous"]["boxes"].is_number_integer());
@@ -711,7 +747,8 @@ TEST(Report, JsonHasTheIssueFields) {
   EXPECT_EQ(j["sampled"]["rate_hz"].get<double>(), 1000.0);
   EXPECT_EQ(j["sampled"]["delay_samples"].get<int>(), 1);
   EXPECT_TRUE(j["sampled"]["max_spectral_radius"].is_number());
-  for (const char* q : {"beta", "ktp", "kf"}) EXPECT_TRUE(j["sampled"]["worst_q"][q].is_number()) << q;
+  for (const char* q : {"beta", "ktp", "kf"})
+    EXPECT_TRUE(j["sampled"]["worst_q"][q].is_number()) << q;
   EXPECT_TRUE(j["min_stable_rate_hz"]["delay0"].is_number());
   EXPECT_TRUE(j["min_stable_rate_hz"]["delay1"].is_number());
   EXPECT_TRUE(j["continuous"]["certified"].get<bool>());

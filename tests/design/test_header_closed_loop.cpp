@@ -1,14 +1,15 @@
 // Closed-loop check of firmware/include/imptrack/params/hydraulic_1khz.hpp (label: design).
+#include "imptrack/model/hydraulic.hpp"
+#include "imptrack/model/plant.hpp"
+#include "imptrack/params/hydraulic_1khz.hpp"
 #include <cmath>
 #include <cstdio>
 #include <gtest/gtest.h>
-#include "imptrack/params/hydraulic_1khz.hpp"
-#include "imptrack/model/hydraulic.hpp"
-#include "imptrack/model/plant.hpp"
 using namespace imptrack;
 namespace h = params::hydraulic_1khz;
 template <class V, class C, class Conv>
-void run(const char* name, const ControllerParams<V, C, 3, 2>& p, Conv conv, const Scaling<3,2>& sc) {
+void run(const char* name, const ControllerParams<V, C, 3, 2>& p, Conv conv,
+         const Scaling<3, 2>& sc) {
   double worst_e = 0, worst_u = 0;
   for (const auto& v : model::box_vertices()) {
     const auto ss = model::hydraulic_model(v.q);
@@ -42,7 +43,11 @@ void run(const char* name, const ControllerParams<V, C, 3, 2>& p, Conv conv, con
 // F_L = 1000 sin(0.2 t) N, from rest: max |e| over the last 10 s of 60 s <= 20 um, |u| <= 10 V.
 TEST(HeaderClosedLoop, AllScalarTypesTrackAtEveryVertex) {
   auto id = Scaling<3, 2>::identity();
-  run("double", h::kDouble, [](double v, double) { return v; }, id);
-  run("float", h::kFloat, [](double v, double) { return static_cast<float>(v); }, id);
-  run("fixed", h::kFixed, [](double v, double s) { return h::FixedValue::from_double(v / s); }, h::kFixedScaling);
+  run(
+      "double", h::kDouble, [](double v, double) { return v; }, id);
+  run(
+      "float", h::kFloat, [](double v, double) { return static_cast<float>(v); }, id);
+  run(
+      "fixed", h::kFixed, [](double v, double s) { return h::FixedValue::from_double(v / s); },
+      h::kFixedScaling);
 }

@@ -70,7 +70,8 @@ void drive(const std::uint8_t* data, std::size_t size, const Scaling<3, 2>& s) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   drive<double, double>(data, size, Scaling<3, 2>::identity());
-  const Scaling<3, 2> fixed_scaling{{1.0 / 1024, 1.0 / 64, 65536.0}, 1.0 / 1024, 0.25, {0.25, 1.0 / 16}};
+  const Scaling<3, 2> fixed_scaling{
+      {1.0 / 1024, 1.0 / 64, 65536.0}, 1.0 / 1024, 0.25, {0.25, 1.0 / 16}};
   drive<Fixed<24>, Fixed<29>>(data, size, fixed_scaling);
   return 0;
 }

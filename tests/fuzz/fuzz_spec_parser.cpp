@@ -19,7 +19,8 @@ using imptrack::design::SpecError;
 void check_accepted(const Spec& s) {
   using namespace imptrack::design;
   const std::size_t n = s.n(), r = s.r(), l = s.l();
-  if (n < 1 || n > kMaxStates || r < 1 || r > kMaxRefOrder || l < 1 || l > kMaxParams) __builtin_trap();
+  if (n < 1 || n > kMaxStates || r < 1 || r > kMaxRefOrder || l < 1 || l > kMaxParams)
+    __builtin_trap();
   if (s.a.size() != n || s.b.size() != n || s.c.size() != n || s.d.size() != n) __builtin_trap();
   for (const auto& row : s.a) {
     if (row.size() != n) __builtin_trap();
@@ -29,7 +30,9 @@ void check_accepted(const Spec& s) {
   for (const auto& p : s.params) {
     if (!(p.lo <= p.nominal && p.nominal <= p.hi) || !std::isfinite(p.hi - p.lo)) __builtin_trap();
   }
-  if (!rate_problem(s, s.rate_hz, false).empty() || (s.delay != 0 && s.delay != 1) || !(s.u_limit > 0)) __builtin_trap();
+  if (!rate_problem(s, s.rate_hz, false).empty() || (s.delay != 0 && s.delay != 1) ||
+      !(s.u_limit > 0))
+    __builtin_trap();
   auto finite = [](const MPoly& p) {
     for (const auto& [e, c] : p.terms()) {
       if (!std::isfinite(c.lower()) || !std::isfinite(c.upper())) return false;
@@ -44,7 +47,8 @@ void check_accepted(const Spec& s) {
   }
   // The numerical plant at the nominal point is what every analysis starts from.
   const PlantAt p = plant_at(s, s.nominal_t());
-  if (p.a.rows() != static_cast<Eigen::Index>(n) || p.b.size() != static_cast<Eigen::Index>(n)) __builtin_trap();
+  if (p.a.rows() != static_cast<Eigen::Index>(n) || p.b.size() != static_cast<Eigen::Index>(n))
+    __builtin_trap();
 }
 
 template <typename Parse>

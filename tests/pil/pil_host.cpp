@@ -18,11 +18,11 @@
 #include <string>
 #include <vector>
 
+#include "imptrack/app/axis.hpp"
+#include "imptrack/app/node.hpp"
 #include "imptrack/controller.hpp"
 #include "imptrack/protocol/messages.hpp"
 #include "imptrack/scaling.hpp"
-#include "imptrack/app/axis.hpp"
-#include "imptrack/app/node.hpp"
 #include "imptrack/targets/pil_format.hpp"
 #include "imptrack/targets/record_port.hpp"
 #include "imptrack/targets/record_step.hpp"
@@ -54,7 +54,8 @@ struct Traits {
     h.n = P::kN;
     h.r = P::kR;
     h.steps = steps;
-    if constexpr (ih::is_fixed_v<Value>) h.value_frac = static_cast<std::uint32_t>(Value::frac_bits);
+    if constexpr (ih::is_fixed_v<Value>)
+      h.value_frac = static_cast<std::uint32_t>(Value::frac_bits);
     if constexpr (ih::is_fixed_v<Coef>) h.coef_frac = static_cast<std::uint32_t>(Coef::frac_bits);
     return h;
   }
@@ -153,7 +154,8 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
   using Axis = ih::app::Axis<Value, Coef>;
   Ctl c;
   Ctl bus;
-  if (Ctl::create(params, c) != ih::ParamCheck::kOk || Ctl::create(params, bus) != ih::ParamCheck::kOk) {
+  if (Ctl::create(params, c) != ih::ParamCheck::kOk ||
+      Ctl::create(params, bus) != ih::ParamCheck::kOk) {
     std::cerr << "pil_host: parameters rejected\n";
     return 1;
   }
@@ -162,8 +164,7 @@ int run(const ih::ControllerParams<Value, Coef, P::kN, P::kR>& params,
   ih::targets::RecordClock clock;
   ih::app::Node<Axis, ih::targets::RecordCanPort<kN>, ih::targets::RecordClock,
                 ih::targets::kPilNodeModes>
-      node(
-      axis, port, clock, ih::targets::kPilNodeConfig);
+      node(axis, port, clock, ih::targets::kPilNodeConfig);
   node.start();
   std::ofstream out(path, std::ios::binary);
   write_pod(out, h);
@@ -231,13 +232,14 @@ int compare(const char* expected_path, const char* actual_path) {
     held += (re.status & ih::pil::kOutHeld) && (re.status & ih::pil::kOutEnabled) ? 1u : 0u;
     enabled += (re.status & ih::pil::kOutEnabled) ? 1u : 0u;
     if (std::memcmp(re.command_frame, ra.command_frame, 8) != 0 && bus_mismatches++ < 5) {
-      std::fprintf(stderr, "step %u: COMMAND frame host %02x%02x%02x%02x%02x%02x%02x%02x target "
-                   "%02x%02x%02x%02x%02x%02x%02x%02x\n", k, re.command_frame[0],
-                   re.command_frame[1], re.command_frame[2], re.command_frame[3],
-                   re.command_frame[4], re.command_frame[5], re.command_frame[6],
-                   re.command_frame[7], ra.command_frame[0], ra.command_frame[1],
-                   ra.command_frame[2], ra.command_frame[3], ra.command_frame[4],
-                   ra.command_frame[5], ra.command_frame[6], ra.command_frame[7]);
+      std::fprintf(
+          stderr,
+          "step %u: COMMAND frame host %02x%02x%02x%02x%02x%02x%02x%02x target "
+          "%02x%02x%02x%02x%02x%02x%02x%02x\n",
+          k, re.command_frame[0], re.command_frame[1], re.command_frame[2], re.command_frame[3],
+          re.command_frame[4], re.command_frame[5], re.command_frame[6], re.command_frame[7],
+          ra.command_frame[0], ra.command_frame[1], ra.command_frame[2], ra.command_frame[3],
+          ra.command_frame[4], ra.command_frame[5], ra.command_frame[6], ra.command_frame[7]);
     }
     bool zero = true;
     for (auto b : re.command_frame) zero = zero && b == 0;
@@ -248,14 +250,14 @@ int compare(const char* expected_path, const char* actual_path) {
                      "step %u: host u=%.9g v=%.9g st=%u xc0=%.9g | target u=%.9g v=%.9g st=%u "
                      "xc0=%.9g (u bits %08x vs %08x)\n",
                      k, decode(re.u, he), decode(re.v, he), re.status, decode(re.xc0, he),
-                     decode(ra.u, he), decode(ra.v, he), ra.status, decode(ra.xc0, he), re.u,
-                     ra.u);
+                     decode(ra.u, he), decode(ra.v, he), ra.status, decode(ra.xc0, he), re.u, ra.u);
       }
     }
   }
-  std::printf("steps=%u enabled=%u saturated=%u held=%u mismatches=%u bus_mismatches=%u "
-              "bus_frames_rejected=%u\n", he.steps, enabled, saturated, held, mismatches,
-              bus_mismatches, bus_rejected);
+  std::printf(
+      "steps=%u enabled=%u saturated=%u held=%u mismatches=%u bus_mismatches=%u "
+      "bus_frames_rejected=%u\n",
+      he.steps, enabled, saturated, held, mismatches, bus_mismatches, bus_rejected);
   if (mismatches != 0) {
     std::printf("RESULT: target output differs from the host build\n");
     return 1;
@@ -276,8 +278,8 @@ int main(int argc, char** argv) {
                                     steps, argv[4]);
     }
     if (kind == "fixed") {
-      return generate<P::FixedValue, P::FixedCoef>(ih::pil::Scalar::kFixed, P::kFixedScaling,
-                                                   steps, argv[4]);
+      return generate<P::FixedValue, P::FixedCoef>(ih::pil::Scalar::kFixed, P::kFixedScaling, steps,
+                                                   argv[4]);
     }
     if (kind == "short") {
       return generate<P::FixedValue, ih::ShortCoef>(ih::pil::Scalar::kFixedShort, P::kFixedScaling,
@@ -303,7 +305,8 @@ int main(int argc, char** argv) {
     std::printf("%s\n", ih::targets::kParamsName);
     return 0;
   }
-  std::cerr << "usage: pil_host gen <float|fixed|short> <steps> <input.bin> | run <in> <expected> | "
-               "compare <expected> <actual> | params\n";
+  std::cerr
+      << "usage: pil_host gen <float|fixed|short> <steps> <input.bin> | run <in> <expected> | "
+         "compare <expected> <actual> | params\n";
   return 2;
 }

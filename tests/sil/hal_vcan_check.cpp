@@ -49,14 +49,14 @@ namespace {
 
 int g_failures = 0;
 
-#define CHECK(cond, ...)                                 \
-  do {                                                   \
-    if (!(cond)) {                                       \
-      ++g_failures;                                      \
+#define CHECK(cond, ...)                                                   \
+  do {                                                                     \
+    if (!(cond)) {                                                         \
+      ++g_failures;                                                        \
       std::fprintf(stderr, "FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond); \
-      std::fprintf(stderr, __VA_ARGS__);                 \
-      std::fprintf(stderr, "\n");                        \
-    }                                                    \
+      std::fprintf(stderr, __VA_ARGS__);                                   \
+      std::fprintf(stderr, "\n");                                          \
+    }                                                                      \
   } while (0)
 
 std::string describe(const hal::Status& s) {
@@ -147,7 +147,8 @@ CanFrame numbered(std::uint32_t k) {
     f.id = (k % 2 == 0) ? 0x100u : 0x101u;
   }
   f.len = 8;
-  for (int i = 0; i < 4; ++i) f.data[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(k >> (8 * i));
+  for (int i = 0; i < 4; ++i)
+    f.data[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(k >> (8 * i));
   f.data[4] = 0xCA;
   f.data[5] = 0xFE;
   f.data[6] = static_cast<std::uint8_t>(k * 7u);
@@ -182,7 +183,8 @@ int main(int argc, char** argv) {
     } else if (a == "--no-ifdown") {
       ifdown = false;
     } else {
-      std::fprintf(stderr, "usage: hal_vcan_check [--iface IF] [--frames N] [--out DIR] [--no-ifdown]\n");
+      std::fprintf(stderr,
+                   "usage: hal_vcan_check [--iface IF] [--frames N] [--out DIR] [--no-ifdown]\n");
       return 2;
     }
   }
@@ -278,7 +280,8 @@ int main(int argc, char** argv) {
   CHECK(!sent.empty() && sent.front().rx_timestamp_ns >= wall0 - 1'000'000 &&
             sent.back().rx_timestamp_ns <= wall1 + 1'000'000,
         "kernel timestamps outside the wall-clock window of the run");
-  std::printf("paced: %zu frames at 1 kHz, %" PRIu64 " timer overruns, max wake-up latency %.1f us\n",
+  std::printf("paced: %zu frames at 1 kHz, %" PRIu64
+              " timer overruns, max wake-up latency %.1f us\n",
               sent.size(), timer.overruns(), static_cast<double>(timer.max_latency_ns()) * 1e-3);
   {
     std::uint32_t want101 = 0;
@@ -335,11 +338,12 @@ int main(int argc, char** argv) {
       ++j;
     }
     CHECK(found == sent.size(), "candump recorded %zu of %zu frames in order", found, sent.size());
-    CHECK(close_ts == found, "only %zu of %zu candump timestamps within 1 ms of the HAL's", close_ts,
-          found);
-    std::printf("candump: %zu lines; recorded %zu/%zu frames in order, %zu with the identical "
-                "kernel timestamp, %zu within 1 ms\n",
-                lines.size(), found, sent.size(), same_ts, close_ts);
+    CHECK(close_ts == found, "only %zu of %zu candump timestamps within 1 ms of the HAL's",
+          close_ts, found);
+    std::printf(
+        "candump: %zu lines; recorded %zu/%zu frames in order, %zu with the identical "
+        "kernel timestamp, %zu within 1 ms\n",
+        lines.size(), found, sent.size(), same_ts, close_ts);
   }
   only101.close();
   own.close();
@@ -452,7 +456,8 @@ int main(int argc, char** argv) {
             "hasty: failed %" PRIu64 " retries %" PRIu64, hasty.stats().tx_failed,
             hasty.stats().tx_retries);
       std::uint32_t patient_ok = 0;
-      for (std::uint32_t k = 0; k < 100; ++k) patient_ok += patient.send(numbered(400000 + k)).ok() ? 1 : 0;
+      for (std::uint32_t k = 0; k < 100; ++k)
+        patient_ok += patient.send(numbered(400000 + k)).ok() ? 1 : 0;
       patient_retries = patient.stats().tx_retries;
       CHECK(patient_ok == 100, "patient sender: %u of 100 sent", patient_ok);
       CHECK(patient_retries > 0, "patient sender needed no retry");
@@ -462,7 +467,8 @@ int main(int argc, char** argv) {
       while (rx.receive(f, info, 0).ok()) {
       }
       enobufs_done = true;
-      std::printf("ENOBUFS: %" PRIu64 " of 200 sends without retry failed with ENOBUFS; 100 of 100 "
+      std::printf("ENOBUFS: %" PRIu64
+                  " of 200 sends without retry failed with ENOBUFS; 100 of 100 "
                   "with bounded retry succeeded after %" PRIu64 " retries\n",
                   enobufs_seen, patient_retries);
     } else {
@@ -472,12 +478,13 @@ int main(int argc, char** argv) {
 
   {
     std::ofstream js(out + "/hal_vcan_check.json");
-    js << "{\"backend\": \"" << backend << "\", \"interface\": \"" << iface << "\", \"frames\": "
-       << sent.size() << ", \"lockstep_frames_per_s\": " << static_cast<long>(rate)
-       << ", \"burst\": " << burst << ", \"burst_received\": " << got
-       << ", \"burst_kernel_drops\": " << drops << ", \"candump_found\": " << found
-       << ", \"candump_same_timestamp\": " << same_ts << ", \"ifdown_tested\": "
-       << (ifdown_done ? "true" : "false") << ", \"enobufs_tested\": " << (enobufs_done ? "true" : "false")
+    js << "{\"backend\": \"" << backend << "\", \"interface\": \"" << iface
+       << "\", \"frames\": " << sent.size()
+       << ", \"lockstep_frames_per_s\": " << static_cast<long>(rate) << ", \"burst\": " << burst
+       << ", \"burst_received\": " << got << ", \"burst_kernel_drops\": " << drops
+       << ", \"candump_found\": " << found << ", \"candump_same_timestamp\": " << same_ts
+       << ", \"ifdown_tested\": " << (ifdown_done ? "true" : "false")
+       << ", \"enobufs_tested\": " << (enobufs_done ? "true" : "false")
        << ", \"enobufs_seen\": " << enobufs_seen << ", \"enobufs_retries\": " << patient_retries
        << ", \"failures\": " << g_failures << "}\n";
   }

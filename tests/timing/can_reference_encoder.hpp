@@ -22,14 +22,14 @@ struct RefFrame {
   bool remote = false;  // classic only
   bool brs = false, esi = false;
   std::uint32_t id = 0;
-  unsigned dlc = 0;                 // the DLC code sent (classic 0..15, FD 0..15)
-  std::vector<std::uint8_t> data;   // the bytes sent (classic min(dlc, 8), FD the DLC's length)
+  unsigned dlc = 0;                // the DLC code sent (classic 0..15, FD 0..15)
+  std::vector<std::uint8_t> data;  // the bytes sent (classic min(dlc, 8), FD the DLC's length)
 };
 
 struct RefResult {
-  std::string wire;          // every bit sent, SOF .. intermission
-  unsigned nominal_bits = 0; // bits at the nominal rate
-  unsigned data_bits = 0;    // FD: ESI .. CRC delimiter
+  std::string wire;           // every bit sent, SOF .. intermission
+  unsigned nominal_bits = 0;  // bits at the nominal rate
+  unsigned data_bits = 0;     // FD: ESI .. CRC delimiter
   unsigned dynamic_stuff = 0;
   std::uint32_t crc = 0;
 };
@@ -46,12 +46,14 @@ inline std::string bin(std::uint64_t v, int width) {
 }
 
 // Remainder of (message * x^n + init * x^len(message)) / poly; `poly` given with its x^n term.
-inline std::uint32_t long_division_crc(const std::string& message, std::uint64_t poly, int n, std::uint64_t init) {
+inline std::uint32_t long_division_crc(const std::string& message, std::uint64_t poly, int n,
+                                       std::uint64_t init) {
   std::string a = message + std::string(static_cast<std::size_t>(n), '0');
   const std::string p = bin(poly, n + 1);
   const std::string i = bin(init, n);
   for (int k = 0; k < n && k < static_cast<int>(a.size()); ++k)
-    if (i[static_cast<std::size_t>(k)] == '1') a[static_cast<std::size_t>(k)] = a[static_cast<std::size_t>(k)] == '1' ? '0' : '1';
+    if (i[static_cast<std::size_t>(k)] == '1')
+      a[static_cast<std::size_t>(k)] = a[static_cast<std::size_t>(k)] == '1' ? '0' : '1';
   std::vector<std::size_t> terms;  // the polynomial's non-zero coefficients, highest first
   for (int j = 0; j <= n; ++j)
     if (p[static_cast<std::size_t>(j)] == '1') terms.push_back(static_cast<std::size_t>(j));
@@ -60,20 +62,23 @@ inline std::uint32_t long_division_crc(const std::string& message, std::uint64_t
     for (std::size_t j : terms) a[k + j] ^= 1;  // '0' <-> '1' (0x30 <-> 0x31)
   }
   std::uint32_t r = 0;
-  for (std::size_t k = a.size() - static_cast<std::size_t>(n); k < a.size(); ++k) r = (r << 1) | (a[k] == '1' ? 1u : 0u);
+  for (std::size_t k = a.size() - static_cast<std::size_t>(n); k < a.size(); ++k)
+    r = (r << 1) | (a[k] == '1' ? 1u : 0u);
   return r;
 }
 
 // Sends `bits` onto `wire` with dynamic stuffing. `count` is incremented per stuff bit sent;
 // if `suppress_after_last`, the stuff bit due after the last bit of `bits` is not sent.
 // `*wire_after_mark` receives the wire length right after bit `mark` of `bits` was sent.
-inline void send_stuffed(std::string& wire, const std::string& bits, unsigned& count, bool suppress_after_last,
-                         std::size_t* wire_after_mark = nullptr, std::size_t mark = 0) {
+inline void send_stuffed(std::string& wire, const std::string& bits, unsigned& count,
+                         bool suppress_after_last, std::size_t* wire_after_mark = nullptr,
+                         std::size_t mark = 0) {
   for (std::size_t k = 0; k < bits.size(); ++k) {
     wire += bits[k];
     if (k == mark && wire_after_mark) *wire_after_mark = wire.size();
     const bool last = k + 1 == bits.size();
-    if (wire.size() >= 5 && (wire.compare(wire.size() - 5, 5, "00000") == 0 || wire.compare(wire.size() - 5, 5, "11111") == 0)) {
+    if (wire.size() >= 5 && (wire.compare(wire.size() - 5, 5, "00000") == 0 ||
+                             wire.compare(wire.size() - 5, 5, "11111") == 0)) {
       if (last && suppress_after_last) break;
       wire += wire.back() == '0' ? '1' : '0';
       ++count;
@@ -99,26 +104,27 @@ inline RefResult encode(const RefFrame& f) {
   if (!f.fd) {
     std::string msg = head;
     msg += f.remote ? "1" : "0";  // RTR
-    msg += "00";  // extended: r1 (FDF) r0; standard: IDE r0
+    msg += "00";                  // extended: r1 (FDF) r0; standard: IDE r0
     msg += bin(f.dlc, 4);
     msg += payload;
-    r.crc = long_division_crc(msg, 0xC599, 15, 0);  // x^15 + x^14 + x^10 + x^8 + x^7 + x^4 + x^3 + 1
+    r.crc =
+        long_division_crc(msg, 0xC599, 15, 0);  // x^15 + x^14 + x^10 + x^8 + x^7 + x^4 + x^3 + 1
     msg += bin(r.crc, 15);
     send_stuffed(r.wire, msg, r.dynamic_stuff, false);
-    r.wire += "1";          // CRC delimiter
-    r.wire += "11";         // ACK slot (as sent), ACK delimiter
-    r.wire += "1111111";    // EOF
-    r.wire += "111";        // intermission
+    r.wire += "1";        // CRC delimiter
+    r.wire += "11";       // ACK slot (as sent), ACK delimiter
+    r.wire += "1111111";  // EOF
+    r.wire += "111";      // intermission
     r.nominal_bits = static_cast<unsigned>(r.wire.size());
     return r;
   }
 
   std::string arb = head;
-  arb += "0";                      // RRS
-  if (!f.extended) arb += "0";     // IDE
-  arb += "1";                      // FDF
-  arb += "0";                      // res
-  arb += f.brs ? "1" : "0";        // BRS
+  arb += "0";                   // RRS
+  if (!f.extended) arb += "0";  // IDE
+  arb += "1";                   // FDF
+  arb += "0";                   // res
+  arb += f.brs ? "1" : "0";     // BRS
   std::string ctrl = f.esi ? "1" : "0";
   ctrl += bin(f.dlc, 4);
   const std::string dyn = arb + ctrl + payload;
@@ -126,12 +132,14 @@ inline RefResult encode(const RefFrame& f) {
   // up to the CRC delimiter is the data phase.
   std::size_t data_begin = 0;
   send_stuffed(r.wire, dyn, r.dynamic_stuff, true, &data_begin, arb.size() - 1);
-  static const char* gray_parity[8] = {"0000", "0011", "0110", "0101", "1100", "1111", "1010", "1001"};
+  static const char* gray_parity[8] = {"0000", "0011", "0110", "0101",
+                                       "1100", "1111", "1010", "1001"};
   const std::string sc = gray_parity[r.dynamic_stuff % 8];
   const bool crc21 = fd_bytes_for_dlc(f.dlc) > 16;
   // CRC-17: x^17+x^16+x^14+x^13+x^11+x^6+x^4+x^3+x+1; CRC-21: x^21+x^20+x^13+x^11+x^7+x^4+x^3+1.
   const std::string crc_input = r.wire + sc;
-  r.crc = crc21 ? long_division_crc(crc_input, 0x302899, 21, 1u << 20) : long_division_crc(crc_input, 0x3685B, 17, 1u << 16);
+  r.crc = crc21 ? long_division_crc(crc_input, 0x302899, 21, 1u << 20)
+                : long_division_crc(crc_input, 0x3685B, 17, 1u << 16);
   const std::string field = sc + bin(r.crc, crc21 ? 21 : 17);
   for (std::size_t k = 0; k < field.size(); ++k) {
     if (k % 4 == 0) r.wire += r.wire.back() == '0' ? '1' : '0';  // fixed stuff bit
@@ -139,7 +147,10 @@ inline RefResult encode(const RefFrame& f) {
   }
   r.wire += "1";  // CRC delimiter
   r.data_bits = static_cast<unsigned>(r.wire.size() - data_begin);
-  r.wire += "11" "1111111" "111";  // ACK slot, ACK delimiter, EOF, intermission
+  r.wire +=
+      "11"
+      "1111111"
+      "111";  // ACK slot, ACK delimiter, EOF, intermission
   r.nominal_bits = static_cast<unsigned>(r.wire.size()) - r.data_bits;
   return r;
 }

@@ -27,7 +27,8 @@ int main(int argc, char** argv) {
   const std::int64_t t0 = 1'797'104'919'000'000'000;
   std::string buf;
   for (long long k = 0; k < cycles; ++k) {
-    const std::int64_t t = t0 + k * period_ns + static_cast<std::int64_t>(rnd() % 41) * 1000 - 20000;
+    const std::int64_t t =
+        t0 + k * period_ns + static_cast<std::int64_t>(rnd() % 41) * 1000 - 20000;
     const auto c = static_cast<unsigned>(k);
     const std::int64_t lat = 150'000 + static_cast<std::int64_t>(rnd() % 301) * 1000;
     buf += format_line(make_frame(t, 0x100, c, 0, c));

@@ -283,7 +283,7 @@ TEST(CounterTracker, Sequences) {
   EXPECT_EQ(run({0, 1, 1, 2}), (std::array<std::uint64_t, 3>{0, 1, 0}));
   EXPECT_EQ(run({0, 2, 1, 3}), (std::array<std::uint64_t, 3>{0, 0, 1}));
   EXPECT_EQ(run({0, 2, 1, 1, 3}), (std::array<std::uint64_t, 3>{0, 1, 1}));
-  EXPECT_EQ(run({0, 8}), (std::array<std::uint64_t, 3>{7, 0, 0}));   // largest forward jump
+  EXPECT_EQ(run({0, 8}), (std::array<std::uint64_t, 3>{7, 0, 0}));      // largest forward jump
   EXPECT_EQ(run({15, 3, 0}), (std::array<std::uint64_t, 3>{2, 0, 1}));  // 0,1,2 skipped; 0 late
 }
 
@@ -337,15 +337,19 @@ TEST(Analyzer, JsonSchema) {
   ControlLogSpec spec;
   spec.cycles = 20;
   auto r = analyze(make_control_log(spec));
-  for (const char* k : {"frames", "malformed_lines", "ids", "latency_us", "deadline_misses", "lost", "duplicates", "out_of_order",
-                        "bus_load"})
+  for (const char* k : {"frames", "malformed_lines", "ids", "latency_us", "deadline_misses", "lost",
+                        "duplicates", "out_of_order", "bus_load"})
     EXPECT_TRUE(r.contains(k)) << k;
   const auto& id = r["ids"]["0x101"];
-  for (const char* k : {"count", "period_us", "gaps", "rate_hz", "jitter_us"}) EXPECT_TRUE(id.contains(k)) << k;
-  for (const char* k : {"mean", "min", "max", "std", "p50", "p99", "p999"}) EXPECT_TRUE(id["period_us"].contains(k)) << k;
-  for (const char* k : {"count", "p50", "p99", "max"}) EXPECT_TRUE(r["latency_us"].contains(k)) << k;
+  for (const char* k : {"count", "period_us", "gaps", "rate_hz", "jitter_us"})
+    EXPECT_TRUE(id.contains(k)) << k;
+  for (const char* k : {"mean", "min", "max", "std", "p50", "p99", "p999"})
+    EXPECT_TRUE(id["period_us"].contains(k)) << k;
+  for (const char* k : {"count", "p50", "p99", "max"})
+    EXPECT_TRUE(r["latency_us"].contains(k)) << k;
   const auto& b = r["bus_load"];
-  for (const char* k : {"bitrate", "total_percent", "total_percent_worst_case", "per_id_percent", "max_control_rate_hz"})
+  for (const char* k : {"bitrate", "total_percent", "total_percent_worst_case", "per_id_percent",
+                        "max_control_rate_hz"})
     EXPECT_TRUE(b.contains(k)) << k;
   EXPECT_TRUE(b["per_id_percent"].contains("0x180"));
 }
@@ -392,9 +396,12 @@ TEST(Analyzer, CommandLoggedBeforeItsSensor) {
 TEST(Analyzer, CounterRestartAfterSilenceIsAResync) {
   std::vector<LogFrame> v;
   const std::int64_t t0 = 1'797'104'919'000'000'000;
-  for (int k = 0; k < 20; ++k) v.push_back(make_frame(t0 + k * 100'000'000LL, 0x701, static_cast<unsigned>(k)));
+  for (int k = 0; k < 20; ++k)
+    v.push_back(make_frame(t0 + k * 100'000'000LL, 0x701, static_cast<unsigned>(k)));
   const std::int64_t t1 = t0 + 20 * 100'000'000LL + 5'000'000'000LL;  // 5 s silence
-  for (int k = 0; k < 5; ++k) v.push_back(make_frame(t1 + k * 100'000'000LL, 0x701, static_cast<unsigned>(k)));  // restart at 0
+  for (int k = 0; k < 5; ++k)
+    v.push_back(
+        make_frame(t1 + k * 100'000'000LL, 0x701, static_cast<unsigned>(k)));  // restart at 0
   const std::int64_t t2 = t1 + 5 * 100'000'000LL + 5'000'000'000LL;
   v.push_back(make_frame(t2, 0x701, 7));  // 5, 6 lost after a silence
   auto r = analyze(v);

@@ -69,18 +69,26 @@ TEST(BusLoad, MaximalDensityStuffingFrameByHand) {
   Frame f = frame("(1.0) vcan0 000#3C3C3C3C3C3C3C3C");
   auto bits = classic_stuffable_bits(f);
   const std::string expected_unstuffed =
-      "0" "00000000000" "0" "0" "0" "1000"
-      "00111100001111000011110000111100001111000011110000111100" "00111100"
+      "0"
+      "00000000000"
+      "0"
+      "0"
+      "0"
+      "1000"
+      "00111100001111000011110000111100001111000011110000111100"
+      "00111100"
       "100001110001101";
   EXPECT_EQ(bit_string(bits), expected_unstuffed);
   EXPECT_EQ(can_crc15(std::vector<std::uint8_t>(bits.begin(), bits.end() - 15)), 0b100001110001101);
   EXPECT_EQ(stuffed(expected_unstuffed),
-            "000001000001000001100000111110000011111000001111100000111110000011111000001111100000111110000011111000100001110001101");
+            "00000100000100000110000011111000001111100000111110000011111000001111100000111110000011"
+            "1110000011111000100001110001101");
   EXPECT_EQ(count_stuff_bits(bits), 19u);
   EXPECT_EQ(exact_frame_bits(f).total(), 130u);
 }
 
-// The worst case of the formula: 8n + 47 + floor((34 + 8n - 1)/4), extended 8n + 67 + floor((54 + 8n - 1)/4).
+// The worst case of the formula: 8n + 47 + floor((34 + 8n - 1)/4), extended 8n + 67 + floor((54 +
+// 8n - 1)/4).
 TEST(BusLoad, WorstCaseFormula) {
   EXPECT_EQ(classic_worst_case_bits(8, false), 135u);
   EXPECT_EQ(classic_worst_case_bits(0, false), 55u);
@@ -98,7 +106,13 @@ TEST(BusLoad, WorstCaseFormula) {
 TEST(BusLoad, StuffBitAfterTheLastCrcBit) {
   Frame f = frame("(1.0) vcan0 100#0F");
   auto bits = classic_stuffable_bits(f);
-  EXPECT_EQ(bit_string(bits), "0" "00100000000" "000" "0001" "00001111" "110110010100000");
+  EXPECT_EQ(bit_string(bits),
+            "0"
+            "00100000000"
+            "000"
+            "0001"
+            "00001111"
+            "110110010100000");
   EXPECT_EQ(count_stuff_bits(bits, true), 4u);
   EXPECT_EQ(count_stuff_bits(bits, false), 3u);
   EXPECT_EQ(exact_frame_bits(f).total(), 42u + 4u + 13u);
@@ -111,23 +125,40 @@ TEST(BusLoad, SensorFrame) {
   Frame f = frame("(1.0) vcan0 101#0001000000000000");
   auto bits = classic_stuffable_bits(f);
   EXPECT_EQ(bit_string(bits),
-            "0" "00100000001" "000" "1000" "00000000" "00000001" "000000000000000000000000000000000000000000000000"
+            "0"
+            "00100000001"
+            "000"
+            "1000"
+            "00000000"
+            "00000001"
+            "000000000000000000000000000000000000000000000000"
             "100100111000010");
   EXPECT_EQ(stuffed(bit_string(bits)),
-            "000100000100100010000010000010000010001000001000001000001000001000001000001000001000001000001000100100111000010");
+            "00010000010010001000001000001000001000100000100000100000100000100000100000100000100000"
+            "1000001000100100111000010");
   EXPECT_EQ(exact_frame_bits(f).total(), 124u);
 }
 
 // Extended frame 18FF0001#DEADBEEF: base ID 0x63F, SRR 1, IDE 1, extension 0x30001, RTR 0, r1 r0,
-// DLC 0100, 32 data bits, CRC 111000111110000: 86 unstuffed bits, 9 stuff bits -> 86 + 9 + 13 = 108.
+// DLC 0100, 32 data bits, CRC 111000111110000: 86 unstuffed bits, 9 stuff bits -> 86 + 9 + 13 =
+// 108.
 TEST(BusLoad, ExtendedFrame) {
   Frame f = frame("(1.0) vcan0 18FF0001#DEADBEEF");
   auto bits = classic_stuffable_bits(f);
   EXPECT_EQ(bit_string(bits),
-            "0" "11000111111" "1" "1" "110000000000000001" "0" "00" "0100"
-            "11011110101011011011111011101111" "111000111110000");
+            "0"
+            "11000111111"
+            "1"
+            "1"
+            "110000000000000001"
+            "0"
+            "00"
+            "0100"
+            "11011110101011011011111011101111"
+            "111000111110000");
   EXPECT_EQ(stuffed(bit_string(bits)),
-            "01100011111011111000001000001000001010000100110111101010110110111110011101111101100011111000001");
+            "01100011111011111000001000001000001010000100110111101010110110111110011101111101100011"
+            "111000001");
   EXPECT_EQ(count_stuff_bits(bits), 9u);
   EXPECT_EQ(exact_frame_bits(f).total(), 108u);
 }
@@ -188,13 +219,15 @@ TEST(BusLoad, ExactIsBoundedByWorstCase) {
     f.id = f.extended ? (next() & kCanEffMask) : (next() & kCanSffMask);
     f.len = static_cast<std::uint8_t>(next() % 9);
     f.dlc = f.len;
-    for (int k = 0; k < f.len; ++k) f.data[k] = static_cast<std::uint8_t>((next() >> 13) & (next() & 1 ? 0x00 : 0xFF));
+    for (int k = 0; k < f.len; ++k)
+      f.data[k] = static_cast<std::uint8_t>((next() >> 13) & (next() & 1 ? 0x00 : 0xFF));
     ASSERT_LE(exact_frame_bits(f).total(), worst_frame_bits(f).total());
     ASSERT_GE(exact_frame_bits(f).total(), worst_frame_bits(f).total() - worst_frame_bits(f).stuff);
   }
 }
 
-// Utilisation and maximum control rate over a log: 3 frames of 8 bytes per 1 ms cycle at 500 kbit/s.
+// Utilisation and maximum control rate over a log: 3 frames of 8 bytes per 1 ms cycle at 500
+// kbit/s.
 TEST(BusLoad, UtilisationAndMaxControlRate) {
   AnalyzerConfig cfg;
   Analyzer an(cfg);
@@ -211,11 +244,13 @@ TEST(BusLoad, UtilisationAndMaxControlRate) {
   const auto& b = r["bus_load"];
   EXPECT_DOUBLE_EQ(b["bitrate"].get<double>(), 500000.0);
   EXPECT_NEAR(b["per_id_percent"]["0x0"].get<double>(), 100.0 * 53 * 1000 / 500000, 1e-9);
-  EXPECT_NEAR(b["per_id_percent_worst_case"]["0x0"].get<double>(), 100.0 * 55 * 1000 / 500000, 1e-9);
+  EXPECT_NEAR(b["per_id_percent_worst_case"]["0x0"].get<double>(), 100.0 * 55 * 1000 / 500000,
+              1e-9);
   // The sensor frame's exact length varies with the alive counter byte; here it is constant.
   EXPECT_NEAR(b["per_id_percent"]["0x101"].get<double>(), 100.0 * 124 * 1000 / 500000, 1e-9);
   EXPECT_NEAR(b["total_percent"].get<double>(), 100.0 * (53 + 124) * 1000 / 500000, 1e-9);
-  EXPECT_NEAR(b["total_percent_worst_case"].get<double>(), 100.0 * (55 + 135) * 1000 / 500000, 1e-9);
+  EXPECT_NEAR(b["total_percent_worst_case"].get<double>(), 100.0 * (55 + 135) * 1000 / 500000,
+              1e-9);
   EXPECT_NEAR(b["control_rate_hz"].get<double>(), 1000.0, 1e-9);
   // 0.70 * 500000 / (55 + 135) bits per cycle
   EXPECT_NEAR(b["max_control_rate_hz"].get<double>(), 0.70 * 500000 / 190, 1e-6);
@@ -233,7 +268,8 @@ TEST(BusLoad, BusiestWindow) {
   std::uint64_t no = 0;
   auto add = [&](long long us) {
     char line[96];
-    std::snprintf(line, sizeof line, "(%lld.%06lld) vcan0 000#", 1797104919LL + us / 1000000, us % 1000000);
+    std::snprintf(line, sizeof line, "(%lld.%06lld) vcan0 000#", 1797104919LL + us / 1000000,
+                  us % 1000000);
     an.add_line(line, ++no);
   };
   for (int k = 0; k < 1000; ++k) add(1000LL * k);
@@ -264,5 +300,6 @@ TEST(BusLoad, TimestampStepsBackAreReported) {
   EXPECT_DOUBLE_EQ(r["timestamp_max_step_back_us"].get<double>(), 6100.0);
   EXPECT_EQ(r["timestamp_max_step_back_line"].get<std::uint64_t>(), 2u);
   ASSERT_EQ(r["warnings"].size(), 1u);
-  EXPECT_NE(r["warnings"][0].get<std::string>().find("by up to 6100.0 us (line 2)"), std::string::npos);
+  EXPECT_NE(r["warnings"][0].get<std::string>().find("by up to 6100.0 us (line 2)"),
+            std::string::npos);
 }

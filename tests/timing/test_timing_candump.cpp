@@ -85,7 +85,8 @@ TEST(Candump, CanFd) {
   f = ok(s64);
   EXPECT_EQ(f.len, 64);
   EXPECT_EQ(f.dlc, 15);
-  EXPECT_EQ(bad("(1.0) vcan0 123##0112233445566778899"), "CAN FD payload length is not a valid FD length");  // 9 bytes
+  EXPECT_EQ(bad("(1.0) vcan0 123##0112233445566778899"),
+            "CAN FD payload length is not a valid FD length");  // 9 bytes
   EXPECT_EQ(bad("(1.0) vcan0 123##0" + std::string(130, 'A')), "payload too long");
   EXPECT_EQ(bad("(1.0) vcan0 123##"), "CAN FD frame without flags nibble");
 }
@@ -129,7 +130,8 @@ TEST(Candump, BlankLines) {
 TEST(Candump, MalformedLinesHaveReasons) {
   EXPECT_EQ(bad("garbage"), "bad or missing '(seconds.fraction)' timestamp");
   EXPECT_EQ(bad("1797104919.519266 vcan0 123#00"), "bad or missing '(seconds.fraction)' timestamp");
-  EXPECT_EQ(bad("(1797104919.5x9266) vcan0 123#00"), "bad or missing '(seconds.fraction)' timestamp");
+  EXPECT_EQ(bad("(1797104919.5x9266) vcan0 123#00"),
+            "bad or missing '(seconds.fraction)' timestamp");
   EXPECT_EQ(bad("(1797104919.) vcan0 123#00"), "bad or missing '(seconds.fraction)' timestamp");
   EXPECT_EQ(bad("(1797104919.519266)"), "missing interface name");
   EXPECT_EQ(bad("(1797104919.519266) vcan0"), "missing frame");
@@ -140,7 +142,8 @@ TEST(Candump, MalformedLinesHaveReasons) {
   EXPECT_EQ(bad("(1797104919.519266) vcan0 123#0"), "odd number of hex digits in payload");
   EXPECT_EQ(bad("(1797104919.519266) vcan0 123#ZZ"), "payload is not hexadecimal");
   EXPECT_EQ(bad("(1797104919.519266) vcan0 123#001122334455667788"), "payload too long");
-  EXPECT_EQ(bad("(1797104919.519266) vcan0 123#00 extra tokens"), "trailing characters after frame");
+  EXPECT_EQ(bad("(1797104919.519266) vcan0 123#00 extra tokens"),
+            "trailing characters after frame");
   EXPECT_EQ(bad("(1797104919.519266) vcan0 123###00"), "CAN XL frames are not supported");
 }
 
@@ -163,7 +166,8 @@ TEST(Candump, RandomBytesNeverCrash) {
   std::uint64_t frames = 0;
   for (int i = 0; i < 200000; ++i) {
     std::string s(rng() % 60, ' ');
-    for (auto& c : s) c = (rng() % 4 == 0) ? static_cast<char>(rng() % 256) : alphabet[rng() % alphabet.size()];
+    for (auto& c : s)
+      c = (rng() % 4 == 0) ? static_cast<char>(rng() % 256) : alphabet[rng() % alphabet.size()];
     Frame f;
     LineResult r = parse_candump_line(s, f);
     if (r.kind == LineKind::frame) {

@@ -20,7 +20,9 @@ const Dbc& test_dbc() {
   static const Dbc db = load_dbc(IMPTRACK_TIMING_TEST_DATA "/imptrack_test.dbc");
   return db;
 }
-std::span<const std::uint8_t> bytes(const std::array<std::uint8_t, 8>& a) { return {a.data(), a.size()}; }
+std::span<const std::uint8_t> bytes(const std::array<std::uint8_t, 8>& a) {
+  return {a.data(), a.size()};
+}
 }  // namespace
 
 TEST(Dbc, MessagesAndSignalsOfTheDraft) {
@@ -58,7 +60,7 @@ TEST(Dbc, MessagesAndSignalsOfTheDraft) {
 
 TEST(Dbc, SkippedStatementsAreCountedIncludingMultiLine) {
   const Dbc& db = test_dbc();
-  EXPECT_EQ(db.skipped.at("CM_"), 3u);  // one of them spans two lines
+  EXPECT_EQ(db.skipped.at("CM_"), 3u);   // one of them spans two lines
   EXPECT_EQ(db.skipped.at("VAL_"), 2u);  // one of them spans two lines
   EXPECT_EQ(db.skipped.at("BA_DEF_"), 1u);
   EXPECT_EQ(db.skipped.at("BA_"), 1u);
@@ -105,10 +107,10 @@ TEST(Dbc, IntelSignedValuesOfTheSensorFrame) {
   // Position raw = -1000 (22-bit two's complement) at bit 12; Velocity raw = 1234 at bit 34;
   // Pressure raw = -2 at bit 48.
   std::uint64_t raw = 0;
-  raw |= std::uint64_t{0x5} << 8;                         // AliveCounter 5
-  raw |= (std::uint64_t(-1000) & 0x3FFFFF) << 12;         // Position
-  raw |= (std::uint64_t{1234} & 0x3FFF) << 34;            // Velocity
-  raw |= (std::uint64_t(-2) & 0xFFFF) << 48;              // Pressure
+  raw |= std::uint64_t{0x5} << 8;                  // AliveCounter 5
+  raw |= (std::uint64_t(-1000) & 0x3FFFFF) << 12;  // Position
+  raw |= (std::uint64_t{1234} & 0x3FFF) << 34;     // Velocity
+  raw |= (std::uint64_t(-2) & 0xFFFF) << 48;       // Pressure
   std::array<std::uint8_t, 8> d{};
   for (int i = 0; i < 8; ++i) d[i] = static_cast<std::uint8_t>(raw >> (8 * i));
   EXPECT_EQ(m->find_signal("AliveCounter")->raw_unsigned(bytes(d)), 5u);
@@ -121,7 +123,8 @@ TEST(Dbc, DecodeLikeCantools) {
   const Message* m = test_dbc().find(0x180);
   ASSERT_NE(m, nullptr);
   Frame f;
-  ASSERT_EQ(parse_candump_line("(1797104919.000300) vcan0 180#0021E80318FC1300", f).kind, LineKind::frame);
+  ASSERT_EQ(parse_candump_line("(1797104919.000300) vcan0 180#0021E80318FC1300", f).kind,
+            LineKind::frame);
   const std::string out = decode_frame("(1797104919.000300) vcan0 180#0021E80318FC1300\n", f, *m);
   EXPECT_EQ(out,
             "(1797104919.000300) vcan0 180#0021E80318FC1300 ::\n"
@@ -166,7 +169,8 @@ TEST(Dbc, MalformedLinesAreReportedNotFatal) {
 }
 
 TEST(Dbc, LineParsersOnTruncatedInputNeverCrash) {
-  const std::string sg = " SG_ Nibble m12 : 19|4@0- (0.5,-1e-3) [-5|3] \"unit\" Firmware,Supervisor";
+  const std::string sg =
+      " SG_ Nibble m12 : 19|4@0- (0.5,-1e-3) [-5|3] \"unit\" Firmware,Supervisor";
   for (std::size_t n = 0; n <= sg.size(); ++n) (void)parse_sg_line(std::string_view(sg.data(), n));
   auto s = parse_sg_line(sg);
   ASSERT_TRUE(s);
@@ -182,10 +186,12 @@ TEST(Dbc, LineParsersOnTruncatedInputNeverCrash) {
 // The project's own DBC (written by the lead) parses cleanly and has the counters the latency
 // pairing looks up by name.
 TEST(Dbc, ProjectDbc) {
-  if (!std::ifstream(IMPTRACK_PROJECT_DBC)) GTEST_SKIP() << IMPTRACK_PROJECT_DBC << " does not exist yet";
+  if (!std::ifstream(IMPTRACK_PROJECT_DBC))
+    GTEST_SKIP() << IMPTRACK_PROJECT_DBC << " does not exist yet";
   const Dbc db = load_dbc(IMPTRACK_PROJECT_DBC);
   EXPECT_TRUE(db.errors.empty()) << db.errors.front().line << ": " << db.errors.front().reason;
-  for (std::uint32_t id : {0x070u, 0x071u, 0x101u, 0x180u, 0x6F0u}) {  // SYNC, REFERENCE, SENSOR, COMMAND, STATUS
+  for (std::uint32_t id :
+       {0x070u, 0x071u, 0x101u, 0x180u, 0x6F0u}) {  // SYNC, REFERENCE, SENSOR, COMMAND, STATUS
     const Message* m = db.find(id);
     ASSERT_NE(m, nullptr) << std::hex << id;
     EXPECT_NE(m->find_signal("AliveCounter"), nullptr) << m->name;

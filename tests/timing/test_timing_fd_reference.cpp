@@ -47,7 +47,8 @@ ref::RefFrame to_ref(const Frame& f) {
   r.esi = (f.fd_flags & kCanFdEsi) != 0;
   r.id = f.id;
   r.dlc = f.dlc;
-  const unsigned n = f.fd ? ref::fd_bytes_for_dlc(f.dlc) : (f.remote ? 0u : std::min<unsigned>(f.dlc, 8));
+  const unsigned n =
+      f.fd ? ref::fd_bytes_for_dlc(f.dlc) : (f.remote ? 0u : std::min<unsigned>(f.dlc, 8));
   r.data.assign(f.data.begin(), f.data.begin() + n);
   return r;
 }
@@ -113,17 +114,20 @@ TEST(FdReference, MillionRandomFramesZeroMismatches) {
     const ref::RefResult r = ref::encode(to_ref(f));
     const FrameBits b = exact_frame_bits(f);
     const WireFrame w = encode_frame(f);
-    const bool ok = b.total() == r.wire.size() && b.arbitration == r.nominal_bits && b.data == r.data_bits &&
-                    b.stuff == r.dynamic_stuff && w.crc == r.crc && same_bits(w, r.wire) &&
-                    w.data_end - w.data_begin == r.data_bits;
+    const bool ok = b.total() == r.wire.size() && b.arbitration == r.nominal_bits &&
+                    b.data == r.data_bits && b.stuff == r.dynamic_stuff && w.crc == r.crc &&
+                    same_bits(w, r.wire) && w.data_end - w.data_begin == r.data_bits;
     if (!ok && ++mismatches <= 5) {
-      ADD_FAILURE() << "frame " << i << " fd=" << f.fd << " ext=" << f.extended << " id=" << std::hex << f.id << std::dec
-                    << " dlc=" << int(f.dlc) << " flags=" << int(f.fd_flags) << ": exact " << b.arbitration << "+" << b.data
-                    << " stuff " << b.stuff << " crc " << w.crc << "; reference " << r.nominal_bits << "+" << r.data_bits
-                    << " stuff " << r.dynamic_stuff << " crc " << r.crc << "\n  wire " << wire_string(w) << "\n  ref  " << r.wire;
+      ADD_FAILURE() << "frame " << i << " fd=" << f.fd << " ext=" << f.extended
+                    << " id=" << std::hex << f.id << std::dec << " dlc=" << int(f.dlc)
+                    << " flags=" << int(f.fd_flags) << ": exact " << b.arbitration << "+" << b.data
+                    << " stuff " << b.stuff << " crc " << w.crc << "; reference " << r.nominal_bits
+                    << "+" << r.data_bits << " stuff " << r.dynamic_stuff << " crc " << r.crc
+                    << "\n  wire " << wire_string(w) << "\n  ref  " << r.wire;
     }
     const FrameBits wc = worst_frame_bits(f);
-    if (b.total() > wc.total() || frame_time_s(b, f, bus) > frame_time_s(wc, f, bus) * (1 + 1e-12)) {
+    if (b.total() > wc.total() ||
+        frame_time_s(b, f, bus) > frame_time_s(wc, f, bus) * (1 + 1e-12)) {
       if (++mismatches <= 5) ADD_FAILURE() << "frame " << i << " exceeds the worst case";
     }
     fd += f.fd;
@@ -132,7 +136,8 @@ TEST(FdReference, MillionRandomFramesZeroMismatches) {
     if (f.fd) ++fd_dlcs[f.dlc];
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("%d frames (%d FD, %d with BRS, %d extended) in %.2f s: %d mismatches\n", kFrames, fd, brs, ext, s, mismatches);
+  std::printf("%d frames (%d FD, %d with BRS, %d extended) in %.2f s: %d mismatches\n", kFrames, fd,
+              brs, ext, s, mismatches);
   EXPECT_EQ(mismatches, 0);
   for (int d = 0; d < 16; ++d) EXPECT_GT(fd_dlcs[d], 1000) << "FD DLC " << d << " under-sampled";
   EXPECT_GT(brs, kFrames / 5);
@@ -150,16 +155,35 @@ TEST(FdReference, HandWorkedFrameWithBitRateSwitch) {
   Frame f = parse("(1.0) vcan0 123##11122334455667788");
   const WireFrame w = encode_frame(f);
   const std::string s = wire_string(w);
-  EXPECT_EQ(s.substr(0, 17), "0" "00100100011" "0" "0" "1" "0" "1");
-  EXPECT_EQ(s.substr(17, 1 + 4 + 1), "0" "1000" "0");
-  EXPECT_EQ(s.substr(23, 8), "0" "1" "0" "1" "000" "1");  // data bit 2, the stuff '1', then the rest of 0x11
+  EXPECT_EQ(s.substr(0, 17),
+            "0"
+            "00100100011"
+            "0"
+            "0"
+            "1"
+            "0"
+            "1");
+  EXPECT_EQ(s.substr(17, 1 + 4 + 1),
+            "0"
+            "1000"
+            "0");
+  EXPECT_EQ(s.substr(23, 8),
+            "0"
+            "1"
+            "0"
+            "1"
+            "000"
+            "1");  // data bit 2, the stuff '1', then the rest of 0x11
   EXPECT_EQ(w.dynamic_stuff, 1u);
   EXPECT_EQ(fd_stuff_count_field(1), 0b0011);
   // After the 64 data bits (+1 stuff): fixed stuff bit, stuff count, fixed stuff bit.
   const std::size_t crc_field = 17 + 69 + 1;
-  EXPECT_EQ(s.substr(crc_field, 6), "1" "0011" "0");
+  EXPECT_EQ(s.substr(crc_field, 6),
+            "1"
+            "0011"
+            "0");
   EXPECT_EQ(w.data_begin, 17u);
-  EXPECT_EQ(w.data_end - w.data_begin, 98u);           // 69 + 1 + 28
+  EXPECT_EQ(w.data_end - w.data_begin, 98u);  // 69 + 1 + 28
   EXPECT_EQ(s.size(), 17u + 98u + 12u);
   EXPECT_EQ(s.substr(s.size() - 12), std::string(12, '1'));
   // The CRC-17 computed by polynomial long division (x^17+x^16+x^14+x^13+x^11+x^6+x^4+x^3+x+1,
@@ -168,7 +192,8 @@ TEST(FdReference, HandWorkedFrameWithBitRateSwitch) {
   const FrameBits b = exact_frame_bits(f);
   EXPECT_EQ(b.arbitration, 29u);
   EXPECT_EQ(b.data, 98u);
-  EXPECT_DOUBLE_EQ(frame_time_us(b, f, BusConfig{500'000, 2'000'000}), 29 / 0.5 + 98 / 2.0);  // 107 us
+  EXPECT_DOUBLE_EQ(frame_time_us(b, f, BusConfig{500'000, 2'000'000}),
+                   29 / 0.5 + 98 / 2.0);  // 107 us
 }
 
 // A stuff bit due after the last data bit is not sent: the fixed stuff bit (the same value)
@@ -185,8 +210,17 @@ TEST(FdReference, StuffBitDueAfterLastDataBitIsReplacedByTheFixedStuffBit) {
   Frame f = parse("(1.0) vcan0 000##0E0");
   const WireFrame w = encode_frame(f);
   const std::string s = wire_string(w);
-  EXPECT_EQ(s.substr(0, 16), "00000" "1" "00000" "1" "0000");
-  EXPECT_EQ(s.substr(16, 9), "1" "00000" "1" "01");
+  EXPECT_EQ(s.substr(0, 16),
+            "00000"
+            "1"
+            "00000"
+            "1"
+            "0000");
+  EXPECT_EQ(s.substr(16, 9),
+            "1"
+            "00000"
+            "1"
+            "01");
   EXPECT_EQ(s.substr(25, 8), "11100000");  // no dynamic stuff bit after the last five zeros
   EXPECT_EQ(s.substr(33, 1), "1");         // the fixed stuff bit
   EXPECT_EQ(s.substr(34, 4), "0101");      // stuff count: Gray(3) = 010, parity 1
@@ -208,8 +242,19 @@ TEST(FdReference, ExtendedFrameArbitrationPhase) {
   Frame f = parse("(1.0) vcan0 1FFFFFFF##1");
   const WireFrame w = encode_frame(f);
   const std::string s = wire_string(w);
-  EXPECT_EQ(s.substr(0, 13), "0" "11111" "0" "11111" "0");
-  EXPECT_EQ(s.substr(37, 6), "1" "0" "1" "0" "1" "0");  // one 31, RRS, FDF, res, BRS, ESI
+  EXPECT_EQ(s.substr(0, 13),
+            "0"
+            "11111"
+            "0"
+            "11111"
+            "0");
+  EXPECT_EQ(s.substr(37, 6),
+            "1"
+            "0"
+            "1"
+            "0"
+            "1"
+            "0");  // one 31, RRS, FDF, res, BRS, ESI
   EXPECT_EQ(w.dynamic_stuff, 6u);
   const FrameBits b = exact_frame_bits(f);
   EXPECT_EQ(b.arbitration, 54u);
@@ -243,11 +288,13 @@ TEST(FdReference, WorstCaseBoundsAnExhaustiveSearch) {
       bits.push_back(0);                      // res
       bits.push_back(-1);                     // BRS
       const std::size_t arb = bits.size();
-      bits.push_back(-1);                     // ESI
+      bits.push_back(-1);  // ESI
       for (int k = 3; k >= 0; --k) bits.push_back((dlc >> k) & 1);
       for (unsigned k = 0; k < 8 * ref::fd_bytes_for_dlc(dlc); ++k) bits.push_back(-1);
       // best[v][run] = (max total stuff, max arbitration stuff) reachable; -1 unreachable.
-      struct Best { int total = -1, arb = -1; };
+      struct Best {
+        int total = -1, arb = -1;
+      };
       std::array<std::array<Best, 6>, 2> best{};
       best[0][1] = {0, 0};  // after SOF
       for (std::size_t i = 1; i < bits.size(); ++i) {
@@ -276,12 +323,13 @@ TEST(FdReference, WorstCaseBoundsAnExhaustiveSearch) {
       }
       int max_total = 0, max_arb = 0;
       for (auto& row : best)
-        for (auto& c : row) max_total = std::max(max_total, c.total), max_arb = std::max(max_arb, c.arb);
+        for (auto& c : row)
+          max_total = std::max(max_total, c.total), max_arb = std::max(max_arb, c.arb);
       const FrameBits w = fd_worst_case_bits(ref::fd_bytes_for_dlc(dlc), extended);
       EXPECT_GE(static_cast<int>(w.stuff), max_total) << "dlc " << dlc << " ext " << extended;
       EXPECT_LE(static_cast<int>(w.stuff) - max_total, 3) << "dlc " << dlc << " ext " << extended;
-      std::printf("%s DLC %2u: worst-case bound %u stuff bits, exhaustive maximum %d\n", extended ? "extended" : "standard", dlc,
-                  w.stuff, max_total);
+      std::printf("%s DLC %2u: worst-case bound %u stuff bits, exhaustive maximum %d\n",
+                  extended ? "extended" : "standard", dlc, w.stuff, max_total);
       EXPECT_GE(static_cast<int>(w.arbitration) - (extended ? 36 : 17) - 12, max_arb);
     }
   }

@@ -56,7 +56,8 @@ const SetMessage* by_name(const MessageSet& s, const std::string& name) {
 //      q = 0: w = 2000, R = 3000 (all the first-instance analysis sees);
 //      q = 1: w = 1000 + 3 A + 2 B = 6000, R = 6000 - 3500 + 1000 = 3500: the worst case.
 TEST(Rta, DavisExampleSecondInstanceIsTheWorstCase) {
-  const std::vector<RtaMessage> set = {msg(0x1, 1000, 2500), msg(0x2, 1000, 3500), msg(0x3, 1000, 3500)};
+  const std::vector<RtaMessage> set = {msg(0x1, 1000, 2500), msg(0x2, 1000, 3500),
+                                       msg(0x3, 1000, 3500)};
   const auto r = response_times(set, tau(8.0));
   EXPECT_DOUBLE_EQ(r[0].R_us, 2000.0);
   EXPECT_DOUBLE_EQ(r[0].B_us, 1000.0);
@@ -86,7 +87,8 @@ TEST(Rta, DavisExampleSecondInstanceIsTheWorstCase) {
 //   L: B = 0, w = 0 -> 100 + 200 = 300 -> ceil(1051/1000) = 2 M -> 100 + 400 = 500 -> 500,
 //      R = 500 + 300 = 800 (without M's jitter: 600).
 TEST(Rta, HandWorkedJitterSet) {
-  std::vector<RtaMessage> set = {msg(0x10, 100, 1000), msg(0x20, 200, 1000, 750, 2000), msg(0x30, 300, 10000)};
+  std::vector<RtaMessage> set = {msg(0x10, 100, 1000), msg(0x20, 200, 1000, 750, 2000),
+                                 msg(0x30, 300, 10000)};
   const auto r = response_times(set, tau(1.0));
   EXPECT_DOUBLE_EQ(r[0].B_us, 300.0);
   EXPECT_DOUBLE_EQ(r[0].R_us, 400.0);
@@ -104,7 +106,8 @@ TEST(Rta, HandWorkedJitterSet) {
 // 1248 per error. A: busy period 1000 -> 3248 -> 4248 (Q = 2); q = 0: w = 1000 + E(w + 1000)
 // = 2248, R = 3248 > 2500; q = 1: w = 1000 + 1000 + 1248 = 3248, R = 3248 - 2500 + 1000 = 1748.
 TEST(Rta, SporadicErrorTermHandWorked) {
-  const std::vector<RtaMessage> set = {msg(0x1, 1000, 2500), msg(0x2, 1000, 3500), msg(0x3, 1000, 3500)};
+  const std::vector<RtaMessage> set = {msg(0x1, 1000, 2500), msg(0x2, 1000, 3500),
+                                       msg(0x3, 1000, 3500)};
   RtaConfig c = tau(8.0);
   c.errors.interval_us = 10000;
   const auto r = response_times(set, c);
@@ -125,10 +128,12 @@ TEST(Rta, OverloadIsUnboundedAndPriorityFollowsArbitration) {
   EXPECT_TRUE(std::isinf(r[1].R_us));
   EXPECT_FALSE(r[1].schedulable);
   // Standard 0x100 beats extended with base ID 0x100; extended with a lower base beats both.
-  const std::uint32_t ext_same = (0x100u << 18) | 5u | kCanEffFlag, ext_low = (0x0FFu << 18) | kCanEffFlag;
+  const std::uint32_t ext_same = (0x100u << 18) | 5u | kCanEffFlag,
+                      ext_low = (0x0FFu << 18) | kCanEffFlag;
   EXPECT_LT(arbitration_rank(0x100), arbitration_rank(ext_same));
   EXPECT_LT(arbitration_rank(ext_low), arbitration_rank(0x100));
-  EXPECT_THROW(response_times({msg(0x1, 10, 100), msg(0x1, 10, 100)}, tau(1.0)), std::invalid_argument);
+  EXPECT_THROW(response_times({msg(0x1, 10, 100), msg(0x1, 10, 100)}, tau(1.0)),
+               std::invalid_argument);
   EXPECT_THROW(response_times({msg(0x1, 10, 0)}, tau(1.0)), std::invalid_argument);
 }
 
@@ -148,7 +153,8 @@ TEST(Rta, MatchesASimulatedCriticalInstantOnRandomSets) {
     const bool jitter = sets % 2 == 1;
     for (int i = 0; i < n; ++i) {
       const double C = c_dist(rng), T = t_dist(rng);
-      const double J = jitter ? std::uniform_int_distribution<int>(0, static_cast<int>(T) / 2)(rng) : 0.0;
+      const double J =
+          jitter ? std::uniform_int_distribution<int>(0, static_cast<int>(T) / 2)(rng) : 0.0;
       set.push_back(msg(static_cast<std::uint32_t>(0x10 + i), C, T, J, 1e9));
       u += C / T;
     }
@@ -335,7 +341,8 @@ TEST(ScheduleInput, BadInputNamesTheOptionOrField) {
     build_message_set(dbc, none, opt, nullptr);
     FAIL() << "a DBC without periods was accepted";
   } catch (const ScheduleInputError& e) {
-    EXPECT_NE(std::string(e.what()).find("no message has a period (A, B)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("no message has a period (A, B)"), std::string::npos)
+        << e.what();
   }
   opt.min_interarrival_us[0x100] = 500;
   const MessageSet s = build_message_set(dbc, none, opt, nullptr);
@@ -357,7 +364,8 @@ TEST(ScheduleInput, BadInputNamesTheOptionOrField) {
   EXPECT_EQ(parse_error_model("sporadic=1000,burst=3").burst, 3u);
   // More than 8 bytes without an FD frame format.
   const Dbc big = parse_dbc("BO_ 256 BIG: 12 X\n");
-  const DbcAttributes cyc = parse_dbc_attributes("BA_DEF_ BO_ \"GenMsgCycleTime\" INT 0 100;\nBA_ \"GenMsgCycleTime\" BO_ 256 10;\n");
+  const DbcAttributes cyc = parse_dbc_attributes(
+      "BA_DEF_ BO_ \"GenMsgCycleTime\" INT 0 100;\nBA_ \"GenMsgCycleTime\" BO_ 256 10;\n");
   EXPECT_THROW(build_message_set(big, cyc, ScheduleOptions{}, nullptr), ScheduleInputError);
 }
 
@@ -365,13 +373,16 @@ TEST(ScheduleInput, BadInputNamesTheOptionOrField) {
 // as a time; the assertions check the analysis ran over the whole set.
 TEST(Rta, TwentyMessageSetAnalysisTimeIsMeasured) {
   std::vector<RtaMessage> set;
-  for (int i = 0; i < 20; ++i) set.push_back(msg(static_cast<std::uint32_t>(0x100 + i), 270, 1000.0 * (5 + 2 * i)));
+  for (int i = 0; i < 20; ++i)
+    set.push_back(msg(static_cast<std::uint32_t>(0x100 + i), 270, 1000.0 * (5 + 2 * i)));
   const auto t0 = std::chrono::steady_clock::now();
   constexpr int kRuns = 200;
   std::size_t bounded = 0;
   for (int k = 0; k < kRuns; ++k)
     for (const auto& r : response_times(set, tau(2.0))) bounded += r.bounded;
-  const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / kRuns;
+  const double us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() /
+      kRuns;
   std::printf("20-message set: %.1f us per analysis (goal < 10 ms)\n", us);
   EXPECT_EQ(bounded, 20u * kRuns);
 }

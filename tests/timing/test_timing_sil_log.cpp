@@ -30,9 +30,10 @@ std::string log_path() {
 TEST(SilLog, RealRunIsConsistent) {
   const std::string path = log_path();
   if (path.empty() || !std::filesystem::exists(path))
-    GTEST_SKIP() << "no SIL candump log: set IMPTRACK_SIL_CANDUMP_LOG=/path/to/candump.log (environment) or "
-                    "-DIMPTRACK_SIL_CANDUMP_LOG=... (CMake) to check a real run"
-                 << (path.empty() ? "" : " (given path '" + path + "' does not exist)");
+    GTEST_SKIP()
+        << "no SIL candump log: set IMPTRACK_SIL_CANDUMP_LOG=/path/to/candump.log (environment) or "
+           "-DIMPTRACK_SIL_CANDUMP_LOG=... (CMake) to check a real run"
+        << (path.empty() ? "" : " (given path '" + path + "' does not exist)");
   Dbc dbc;
   AnalyzerConfig cfg;
   const std::string dbc_path = IMPTRACK_TIMING_DBC;
@@ -53,11 +54,13 @@ TEST(SilLog, RealRunIsConsistent) {
   EXPECT_EQ(r["malformed_lines"], 0) << r["malformed"].dump();
   ASSERT_GT(r["frames"].get<std::uint64_t>(), 100u);
   // REFERENCE 0x071, SENSOR, COMMAND (the JSON keys standard IDs without leading zeros).
-  for (const char* id : {"0x71", "0x101", "0x180"}) ASSERT_TRUE(r["ids"].contains(id)) << "no frames with ID " << id;
+  for (const char* id : {"0x71", "0x101", "0x180"})
+    ASSERT_TRUE(r["ids"].contains(id)) << "no frames with ID " << id;
   const double sensor_rate = r["ids"]["0x101"]["rate_hz"].get<double>();
   const double command_rate = r["ids"]["0x180"]["rate_hz"].get<double>();
   EXPECT_GT(sensor_rate, 0.0);
-  EXPECT_NEAR(command_rate, sensor_rate, 0.02 * sensor_rate) << "the firmware answers every sensor frame";
+  EXPECT_NEAR(command_rate, sensor_rate, 0.02 * sensor_rate)
+      << "the firmware answers every sensor frame";
   EXPECT_NEAR(r["ids"]["0x71"]["rate_hz"].get<double>(), sensor_rate, 0.02 * sensor_rate);
   // Every COMMAND pairs with a SENSOR by the echoed counter, with a positive latency. The
   // firmware answers within the cycle, so the latency distribution lies below the period one
@@ -72,5 +75,6 @@ TEST(SilLog, RealRunIsConsistent) {
   EXPECT_EQ(r["lost"], 0);
   EXPECT_EQ(r["duplicates"], 0);
   EXPECT_EQ(r["out_of_order"], 0);
-  EXPECT_LT(r["bus_load"]["total_percent"].get<double>(), r["bus_load"]["total_percent_worst_case"].get<double>() + 1e-9);
+  EXPECT_LT(r["bus_load"]["total_percent"].get<double>(),
+            r["bus_load"]["total_percent_worst_case"].get<double>() + 1e-9);
 }

@@ -44,7 +44,8 @@ struct EigenReference {
   double u_scale = 0.0;  // sum of |terms| of the last u
 
   double step(const Eigen::Matrix<double, N, 1>& x, double y, double yr) {
-    u_scale = cc.cwiseAbs().dot(xc.cwiseAbs().transpose()) + f2.cwiseAbs().dot(x.cwiseAbs().transpose());
+    u_scale =
+        cc.cwiseAbs().dot(xc.cwiseAbs().transpose()) + f2.cwiseAbs().dot(x.cwiseAbs().transpose());
     const double v = cc * xc;
     const double u_lin = v + f2 * x;
     const double u = std::clamp(u_lin, u_min, u_max);

@@ -17,9 +17,9 @@
 // (x_j, y and y_r to Q(QV): 1/2 LSB each), the u rounding (m_u / 2 LSB) and the x_c roundings
 // (m_i / 2 LSB). Their effect on e = y - y_r is at most sum_j delta_j ||G_j||_1 with G_j the
 // impulse response from injection j to e of the sampled-data loop (plant ZOH, compensator,
-// delay), summed over 200 s (the loop decays at least as exp(-0.3 t)). The double loop with the quantised
-// coefficients itself carries the internal-model mismatch (Phi rounded: its eigenvalues are
-// not exactly exp(lambda T)), whose steady error the design tool reports in the header.
+// delay), summed over 200 s (the loop decays at least as exp(-0.3 t)). The double loop with the
+// quantised coefficients itself carries the internal-model mismatch (Phi rounded: its eigenvalues
+// are not exactly exp(lambda T)), whose steady error the design tool reports in the header.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -52,7 +52,9 @@ TEST(ShortCoef, ProductIsTheExactlyRoundedProductForEveryInput) {
     const int m = static_cast<int>(rng() % 65535) - 32767;
     const int sh = static_cast<int>(rng() % (ShortCoef::kMaxShift + 1));
     std::int32_t x = static_cast<std::int32_t>(static_cast<std::uint32_t>(rng()));
-    if (i % 5 == 0) x = (i % 2) ? std::numeric_limits<std::int32_t>::min() : std::numeric_limits<std::int32_t>::max();
+    if (i % 5 == 0)
+      x = (i % 2) ? std::numeric_limits<std::int32_t>::min()
+                  : std::numeric_limits<std::int32_t>::max();
     const auto c = ShortCoef::from_fields(m, sh, 0);
     const std::int32_t r = short_detail::mant_product(c, x);
     const __int128 p = static_cast<__int128>(m) * x;  // exact; round(p / 2^(16+sh)), ties up
@@ -119,7 +121,8 @@ TEST(ShortCoef, BumplessEnableDividesExactly) {
 // ---- against double on the same sequences
 
 template <std::size_t N, std::size_t R>
-ControllerParams<double, double, N, R> back_to_double(const ControllerParams<V, ShortCoef, N, R>& q) {
+ControllerParams<double, double, N, R> back_to_double(
+    const ControllerParams<V, ShortCoef, N, R>& q) {
   ControllerParams<double, double, N, R> p{};
   for (std::size_t i = 0; i < R; ++i) {
     for (std::size_t j = 0; j < R; ++j) p.phi[i][j] = q.phi[i][j].to_double();
@@ -216,7 +219,8 @@ TEST(ShortVsDouble, ContractiveModelStaysWithinTheDerivedBound) {
   const auto pq = convert_params<V, ShortCoef>(p, Scaling<3, 2>::identity());
   const double xr[3] = {1.0, 1.0, 1.0};
   const auto r = compare(pq, 20000, xr, 1.0, 1);
-  std::printf("contractive: max error %.2f LSB, bound %.2f LSB\n", r.max_err_lsb, r.final_bound_lsb);
+  std::printf("contractive: max error %.2f LSB, bound %.2f LSB\n", r.max_err_lsb,
+              r.final_bound_lsb);
   EXPECT_GE(r.min_margin_lsb, 0.0);
   EXPECT_LT(r.final_bound_lsb, 120.0);
 }
@@ -229,7 +233,8 @@ TEST(ShortVsDouble, GeneratedInternalModelStaysWithinTheDerivedBound) {
   const auto& s = hp::kFixedScaling;
   const double xr[3] = {0.2 / s.x[0], 1.0 / s.x[1], 3.0e7 / s.x[2]};
   const auto r = compare(hp::kShort, 10000, xr, 0.01, 2);
-  std::printf("generated IM: max error %.2f LSB, bound %.2f LSB\n", r.max_err_lsb, r.final_bound_lsb);
+  std::printf("generated IM: max error %.2f LSB, bound %.2f LSB\n", r.max_err_lsb,
+              r.final_bound_lsb);
   EXPECT_GE(r.min_margin_lsb, 0.0);
 }
 
@@ -243,7 +248,8 @@ struct Injection {
 
 // Deviation dynamics of the sampled-data loop (delay 1) at q with the quantised compensator:
 // X = [x (3), x_c (2), u_prev], e = c x. Injections: x_j measurement, e (y and y_r), u, x_c,i.
-std::vector<Injection> l1_bounds(const model::Q& q, const ControllerParams<double, double, 3, 2>& pd,
+std::vector<Injection> l1_bounds(const model::Q& q,
+                                 const ControllerParams<double, double, 3, 2>& pd,
                                  std::vector<Injection> inj) {
   const model::StateSpace ss = model::hydraulic_model(q);
   const model::Discrete pz = model::zoh(ss.a, ss.b, 1.0 / hp::kRateHz);
@@ -263,10 +269,10 @@ std::vector<Injection> l1_bounds(const model::Q& q, const ControllerParams<doubl
   m.block(3, 0, 2, 3) = gam * ss.c;
   std::vector<Eigen::VectorXd> b(inj.size(), Eigen::VectorXd::Zero(6));
   for (int j = 0; j < 3; ++j) b[static_cast<std::size_t>(j)](5) = pd.f2[j];  // x_j error -> u
-  b[3].segment(3, 2) = gam;                                                 // e error -> x_c
-  b[4](5) = 1.0;                                                            // u rounding
-  b[5](3) = 1.0;                                                            // x_c,1 rounding
-  b[6](4) = 1.0;                                                            // x_c,2 rounding
+  b[3].segment(3, 2) = gam;                                                  // e error -> x_c
+  b[4](5) = 1.0;                                                             // u rounding
+  b[5](3) = 1.0;                                                             // x_c,1 rounding
+  b[6](4) = 1.0;                                                             // x_c,2 rounding
   Eigen::RowVectorXd c = Eigen::RowVectorXd::Zero(6);
   c.head(3) = ss.c;
   for (std::size_t j = 0; j < inj.size(); ++j) {
@@ -299,9 +305,9 @@ TEST(ShortClosedLoop, TracksWithinTheDerivedBoundOfTheQuantisedDoubleLoop) {
   int m_x2 = roundings(hp::kShort.phi[1], 2) + (hp::kShort.gamma[1].mant() != 0);
   const int m_u = roundings(hp::kShort.c_c, 2) + roundings(hp::kShort.f2, 3);
   const std::vector<Injection> inj0 = {
-      {"x_p quantisation", 0.5 * lsb * s.x[0]}, {"v_p quantisation", 0.5 * lsb * s.x[1]},
-      {"P_L quantisation", 0.5 * lsb * s.x[2]}, {"y, y_r quantisation", lsb * s.y},
-      {"u rounding", 0.5 * m_u * lsb * s.u},   {"x_c1 rounding", 0.5 * m_x1 * lsb * s.c[0]},
+      {"x_p quantisation", 0.5 * lsb * s.x[0]},    {"v_p quantisation", 0.5 * lsb * s.x[1]},
+      {"P_L quantisation", 0.5 * lsb * s.x[2]},    {"y, y_r quantisation", lsb * s.y},
+      {"u rounding", 0.5 * m_u * lsb * s.u},       {"x_c1 rounding", 0.5 * m_x1 * lsb * s.c[0]},
       {"x_c2 rounding", 0.5 * m_x2 * lsb * s.c[1]}};
 
   auto scenarios = model::named_scenarios("nominal");
@@ -333,10 +339,11 @@ TEST(ShortClosedLoop, TracksWithinTheDerivedBoundOfTheQuantisedDoubleLoop) {
     for (std::size_t k = 0; k < rs.y.size(); ++k) {
       max_dev = std::max(max_dev, std::abs((rs.y[k] - rs.y_r[k]) - (rq.y[k] - rq.y_r[k])));
     }
-    std::printf("%-8s short %.3e m, double(quantised coef.) %.3e m, double(exact) %.3e m; "
-                "|e_short - e_dq| max %.3e m <= bound %.3e m (dominant: %s %.2e m)\n",
-                sc.name.c_str(), rs.max_abs_error_window, rq.max_abs_error_window,
-                re.max_abs_error_window, max_dev, bound, dominant->name, dominant->delta * dominant->l1);
+    std::printf(
+        "%-8s short %.3e m, double(quantised coef.) %.3e m, double(exact) %.3e m; "
+        "|e_short - e_dq| max %.3e m <= bound %.3e m (dominant: %s %.2e m)\n",
+        sc.name.c_str(), rs.max_abs_error_window, rq.max_abs_error_window, re.max_abs_error_window,
+        max_dev, bound, dominant->name, dominant->delta * dominant->l1);
     EXPECT_LE(max_dev, bound * (1.0 + 1e-6) + 1e-15) << sc.name;
     EXPECT_LE(rs.max_abs_error_window, rq.max_abs_error_window + bound) << sc.name;
     EXPECT_LE(rs.max_abs_error_window, 20e-6) << sc.name;
@@ -346,8 +353,10 @@ TEST(ShortClosedLoop, TracksWithinTheDerivedBoundOfTheQuantisedDoubleLoop) {
     worst_exact = std::max(worst_exact, re.max_abs_error_window);
     worst_bound = std::max(worst_bound, bound);
   }
-  std::printf("worst over nominal + vertices: short %.3e m, double with quantised coefficients %.3e m, "
-              "double exact %.3e m, deviation bound %.3e m\n", worst_short, worst_dq, worst_exact, worst_bound);
+  std::printf(
+      "worst over nominal + vertices: short %.3e m, double with quantised coefficients %.3e m, "
+      "double exact %.3e m, deviation bound %.3e m\n",
+      worst_short, worst_dq, worst_exact, worst_bound);
 }
 
 TEST(ShortClosedLoop, TracksWithBusQuantisationAtEveryVertex) {

@@ -250,7 +250,8 @@ TEST(FaultRules, SameSeedSameFaultsOtherSeedOtherFaults) {
     r.engine.flush(r.out);
     std::vector<std::pair<std::uint32_t, std::vector<std::uint8_t>>> seq;
     for (const auto& t : r.take()) {
-      seq.push_back({t.frame.id, std::vector<std::uint8_t>(t.frame.data.begin(), t.frame.data.end())});
+      seq.push_back(
+          {t.frame.id, std::vector<std::uint8_t>(t.frame.data.begin(), t.frame.data.end())});
     }
     return std::make_pair(seq, r.engine.results_json().dump());
   };
@@ -398,7 +399,8 @@ TEST(FaultRules, PaceOrderKeepsSyncAndStatusBehindTheirDirection) {
   std::int64_t now = 0;
   for (int k = 0; k < 1000; ++k) {
     // One cycle: the frames before SYNC / STATUS must all leave before them.
-    e.on_frame(fp::kA2B, plain(proto::ReferenceMsg::kId, static_cast<std::uint8_t>(k)), 0, now, out);
+    e.on_frame(fp::kA2B, plain(proto::ReferenceMsg::kId, static_cast<std::uint8_t>(k)), 0, now,
+               out);
     e.on_frame(fp::kA2B, sensor(k), 0, now, out);
     e.on_frame(fp::kA2B, plain(proto::SyncMsg::kId, static_cast<std::uint8_t>(k)), 0, now, out);
     e.on_frame(fp::kB2A, plain(proto::CommandMsg::kId, static_cast<std::uint8_t>(k)), 0, now, out);
@@ -596,9 +598,9 @@ TEST(FaultRules, ResultsJsonHasTheProxysKeys) {
   for (const char* k : {"a2b", "b2a", "flood", "steps_seen", "first_frame_realtime_ns", "events"}) {
     EXPECT_TRUE(j.contains(k)) << k;
   }
-  for (const char* k : {"received", "forwarded", "dropped_random", "dropped_burst", "delayed",
-                        "duplicated", "corrupted", "stuck", "out_of_range", "send_failures",
-                        "per_id"}) {
+  for (const char* k :
+       {"received", "forwarded", "dropped_random", "dropped_burst", "delayed", "duplicated",
+        "corrupted", "stuck", "out_of_range", "send_failures", "per_id"}) {
     EXPECT_TRUE(j["a2b"].contains(k)) << k;
   }
   EXPECT_TRUE(j["a2b"]["per_id"].contains("0x101"));
@@ -637,12 +639,14 @@ TEST(FaultRules, RuleSpecsParsed) {
 
 void expect_refused(const fp::ParsedRule& r, const std::string& want) {
   EXPECT_FALSE(r.rule.has_value());
-  EXPECT_NE(r.error.find(want), std::string::npos) << "error '" << r.error << "' lacks '" << want << "'";
+  EXPECT_NE(r.error.find(want), std::string::npos)
+      << "error '" << r.error << "' lacks '" << want << "'";
   EXPECT_EQ(r.error.find('\n'), std::string::npos);
 }
 
 TEST(FaultRules, BadRuleSpecsRefusedNamingTheOptionAndRange) {
-  expect_refused(fp::parse_prob_rule("a2b:0x101", "--bitflip"), "--bitflip wants DIR:ID:P, got 'a2b:0x101'");
+  expect_refused(fp::parse_prob_rule("a2b:0x101", "--bitflip"),
+                 "--bitflip wants DIR:ID:P, got 'a2b:0x101'");
   expect_refused(fp::parse_prob_rule("a2b:0x101:0.1:3", "--drop"), "--drop wants DIR:ID:P");
   expect_refused(fp::parse_prob_rule("x2y:0x101:0.1", "--drop"),
                  "--drop: direction must be a2b, b2a or both: 'x2y'");
@@ -655,7 +659,8 @@ TEST(FaultRules, BadRuleSpecsRefusedNamingTheOptionAndRange) {
                  "--drop P must be a finite number in [0, 1], got nan");
   expect_refused(fp::parse_prob_rule("a2b:0x101:2", "--duplicate"),
                  "--duplicate P must be a finite number in [0, 1], got 2");
-  expect_refused(fp::parse_prob_rule("a2b:0x101:-0.1", "--drop"), "--drop P must be a finite number in [0, 1]");
+  expect_refused(fp::parse_prob_rule("a2b:0x101:-0.1", "--drop"),
+                 "--drop P must be a finite number in [0, 1]");
   expect_refused(fp::parse_burst("a2b:0x101:2"), "--burst wants DIR:ID:T:N, got 'a2b:0x101:2'");
   expect_refused(fp::parse_burst("up:0x101:2:5"), "--burst: direction must be");
   expect_refused(fp::parse_burst("a2b:0x101:-1:5"),
@@ -664,8 +669,10 @@ TEST(FaultRules, BadRuleSpecsRefusedNamingTheOptionAndRange) {
   expect_refused(fp::parse_burst("a2b:0x101:t:5"), "--burst T: not a number: 't'");
   expect_refused(fp::parse_burst("a2b:0x101:2:0"),
                  "--burst N must be an integer in [1, 1000000000] frames, got 0");
-  expect_refused(fp::parse_burst("a2b:0x101:2:99999999999"), "--burst N must be an integer in [1, 1000000000]");
-  expect_refused(fp::parse_burst("a2b:0x101:2:2.5"), "--burst N must be an integer in [1, 1000000000] frames, got '2.5'");
+  expect_refused(fp::parse_burst("a2b:0x101:2:99999999999"),
+                 "--burst N must be an integer in [1, 1000000000]");
+  expect_refused(fp::parse_burst("a2b:0x101:2:2.5"),
+                 "--burst N must be an integer in [1, 1000000000] frames, got '2.5'");
   expect_refused(fp::parse_burst("a2b:0x101:2:-1"), "--burst N must be an integer");
   expect_refused(fp::parse_burst("a2b:0x101:2:"), "--burst N must be an integer");
 }

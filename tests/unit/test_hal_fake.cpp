@@ -114,7 +114,8 @@ TEST(FakeCan, FullQueueDropsAndCountsLikeRxqOvfl) {
   CanConfig cfg;
   ASSERT_TRUE(tx.open(bus, cfg).ok());
   ASSERT_TRUE(rx.open(bus, cfg).ok());
-  for (int i = 0; i < 10; ++i) ASSERT_TRUE(tx.send(make(0x200, 1, static_cast<std::uint8_t>(i))).ok());
+  for (int i = 0; i < 10; ++i)
+    ASSERT_TRUE(tx.send(make(0x200, 1, static_cast<std::uint8_t>(i))).ok());
   CanFrame f;
   RxInfo info;
   for (int i = 0; i < 4; ++i) ASSERT_TRUE(rx.receive(f, info, 0).ok());
@@ -177,7 +178,7 @@ TEST(FakeCan, InvalidFramesAreRejected) {
   FakeCanBus bus;
   FakeCanPort tx;
   ASSERT_TRUE(tx.open(bus, CanConfig{}).ok());
-  EXPECT_EQ(tx.send(make(0x800, 1)).code, Errc::kInvalidArgument);         // 12 bits, standard
+  EXPECT_EQ(tx.send(make(0x800, 1)).code, Errc::kInvalidArgument);  // 12 bits, standard
   EXPECT_EQ(tx.send(make(0x20000000, 1, 0, true)).code, Errc::kInvalidArgument);
   CanFrame f = make(0x1, 8);
   f.len = 9;

@@ -134,10 +134,10 @@ TEST(SocketCanPair, ReceiveTimesOut) {
 
 TEST(SocketCanPair, WrongSizeAndLengthAreRejectedAndCounted) {
   Pair pr;
-  put_record(pr.raw_b, 0x123, 8, 10);   // short record
-  put_record(pr.raw_b, 0x123, 9, 16);   // len field above 8
-  put_record(pr.raw_b, 0x123, 8, 24);   // long record
-  put_record(pr.raw_b, 0x123, 2, 16);   // good
+  put_record(pr.raw_b, 0x123, 8, 10);  // short record
+  put_record(pr.raw_b, 0x123, 9, 16);  // len field above 8
+  put_record(pr.raw_b, 0x123, 8, 24);  // long record
+  put_record(pr.raw_b, 0x123, 2, 16);  // good
   CanFrame f;
   RxInfo info;
   EXPECT_EQ(pr.a.receive(f, info, 0).code, Errc::kBadFrame);
@@ -153,9 +153,9 @@ TEST(SocketCanPair, WrongSizeAndLengthAreRejectedAndCounted) {
 
 TEST(SocketCanPair, FlagsAreDecoded) {
   Pair pr;
-  put_record(pr.raw_b, 0x20000000u | 0x040u, 8);  // CAN_ERR_FLAG | CAN_ERR_BUSOFF
+  put_record(pr.raw_b, 0x20000000u | 0x040u, 8);      // CAN_ERR_FLAG | CAN_ERR_BUSOFF
   put_record(pr.raw_b, 0x80000000u | 0x1234567u, 1);  // CAN_EFF_FLAG
-  put_record(pr.raw_b, 0x40000000u | 0x7FFu, 0);  // CAN_RTR_FLAG
+  put_record(pr.raw_b, 0x40000000u | 0x7FFu, 0);      // CAN_RTR_FLAG
   CanFrame f;
   RxInfo info;
   ASSERT_TRUE(pr.a.receive(f, info, 0).ok());

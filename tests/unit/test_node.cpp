@@ -165,7 +165,8 @@ struct Rig {
   std::vector<Sent> sent(std::uint32_t id) const {
     std::vector<Sent> v;
     for (const auto& l : bus.log()) {
-      if (l.sender == port.id() && l.frame.id == id) v.push_back({l.timestamp_ns - kRealOffset, l.frame});
+      if (l.sender == port.id() && l.frame.id == id)
+        v.push_back({l.timestamp_ns - kRealOffset, l.frame});
     }
     return v;
   }
@@ -216,8 +217,8 @@ TEST(Node, ConfigValidity) {
 }
 
 TEST(Node, EveryModeAnnouncesItselfWithOneStatusFirst) {
-  for (NodeMode m : {NodeMode::kLockstep, NodeMode::kSensorSync, NodeMode::kTimer,
-                     NodeMode::kSyncFrame}) {
+  for (NodeMode m :
+       {NodeMode::kLockstep, NodeMode::kSensorSync, NodeMode::kTimer, NodeMode::kSyncFrame}) {
     Rig r(config(m));
     r.node.start();
     const auto ids = r.sent_ids();
@@ -346,7 +347,8 @@ TEST(Node, SensorSyncTriggersOnSensorAndTheWatchdogRunsCyclesWithoutData) {
   // Ten cycles on SENSOR, each answered at its arrival; then the watchdog 1.5 periods after the
   // last SENSOR (1011.0 ms) and every period after that until the 20 ms run ends (1020 ms).
   ASSERT_GE(cmds.size(), 10u);
-  for (int k = 0; k < 10; ++k) EXPECT_EQ(cmds[static_cast<std::size_t>(k)].t_ns, 1000 * kMs + kMs / 2 + k * kMs);
+  for (int k = 0; k < 10; ++k)
+    EXPECT_EQ(cmds[static_cast<std::size_t>(k)].t_ns, 1000 * kMs + kMs / 2 + k * kMs);
   EXPECT_EQ(n.cycles_without_sensor, 10u);  // 1011, 1012, ..., 1020 ms
   EXPECT_EQ(n.cycles, 20u);
   EXPECT_EQ(n.overruns, 0u);
@@ -474,7 +476,8 @@ TEST(Node, SyncFrameCyclesOnSyncAndItsStatusCarriesTheSyncCounter) {
   const auto st = r.sent(StatusMsg::kId);
   ASSERT_EQ(st.size(), 31u);
   for (int k = 0; k < 30; ++k) {
-    EXPECT_EQ(status_of(st[static_cast<std::size_t>(k + 1)].f).cycle_counter, (k + 7) % kCounterModulo);
+    EXPECT_EQ(status_of(st[static_cast<std::size_t>(k + 1)].f).cycle_counter,
+              (k + 7) % kCounterModulo);
     EXPECT_EQ(st[static_cast<std::size_t>(k + 1)].t_ns, 1001 * kMs + k * 3 * kMs + kMs);
   }
   const auto ids = r.sent_ids();

@@ -61,11 +61,11 @@ TEST(Plausibility, RangeOfEveryChannel) {
 TEST(Plausibility, RateOfChangeAgainstThePreviousSample) {
   Plausibility p{kCfg};
   EXPECT_TRUE(p.check(sample(0, 0, 1), E2ECheck::kOk, 0));
-  EXPECT_TRUE(p.check(sample(kStep, 0, 2), E2ECheck::kOk, 0));  // exactly the limit
+  EXPECT_TRUE(p.check(sample(kStep, 0, 2), E2ECheck::kOk, 0));           // exactly the limit
   EXPECT_FALSE(p.check(sample(2 * kStep + 1, 0, 3), E2ECheck::kOk, 0));  // one LSB more
-  EXPECT_TRUE(p.check(sample(kStep + 2, 0, 4), E2ECheck::kOk, 0));  // back down by kStep - 1
-  EXPECT_TRUE(p.check(sample(2, 0, 5), E2ECheck::kOk, 0));  // down by exactly kStep
-  EXPECT_FALSE(p.check(sample(-kStep + 1, 0, 6), E2ECheck::kOk, 0));  // down by kStep + 1
+  EXPECT_TRUE(p.check(sample(kStep + 2, 0, 4), E2ECheck::kOk, 0));       // back down by kStep - 1
+  EXPECT_TRUE(p.check(sample(2, 0, 5), E2ECheck::kOk, 0));               // down by exactly kStep
+  EXPECT_FALSE(p.check(sample(-kStep + 1, 0, 6), E2ECheck::kOk, 0));     // down by kStep + 1
 }
 
 TEST(Plausibility, RateLimitScalesWithLostSamples) {
@@ -89,7 +89,7 @@ TEST(Plausibility, AfterWrongSequenceOnlyTheRangeApplies) {
 TEST(Plausibility, AnImplausibleSampleIsThePreviousOfTheNextCheck) {
   Plausibility p{kCfg};
   ASSERT_TRUE(p.check(sample(0, 0, 1), E2ECheck::kOk, 0));
-  EXPECT_FALSE(p.check(sample(10 * kStep, 0, 2), E2ECheck::kOk, 0));  // a jump
+  EXPECT_FALSE(p.check(sample(10 * kStep, 0, 2), E2ECheck::kOk, 0));     // a jump
   EXPECT_TRUE(p.check(sample(10 * kStep + 1, 0, 3), E2ECheck::kOk, 0));  // settled there
 }
 

@@ -39,8 +39,8 @@ std::map<std::string, DbcSignal> read_dbc_signals() {
     if (std::regex_search(line, m, bo)) message = m[2];
     if (std::regex_search(line, m, sg)) {
       out[message + "." + std::string(m[1])] =
-          DbcSignal{static_cast<unsigned>(std::stoul(m[2])), static_cast<unsigned>(std::stoul(m[3])),
-                    m[4] == "-", std::stod(m[5])};
+          DbcSignal{static_cast<unsigned>(std::stoul(m[2])),
+                    static_cast<unsigned>(std::stoul(m[3])), m[4] == "-", std::stod(m[5])};
     }
   }
   return out;

@@ -174,9 +174,9 @@ TEST_F(SilRuntimeDeathTest, ApplyRealtimeRecordsWhatWasGrantedOrRefused) {
           ok = ok && !r.mlockall && r.mlockall_errno == 0;
         }
         const auto j = imptrack::sil::to_json(r);
-        ok = ok && j.size() == 5 && j.at("sched_fifo") == r.sched_fifo &&
-             j.at("priority") == 1 && j.at("sched_errno") == r.sched_errno &&
-             j.at("mlockall") == r.mlockall && j.at("mlockall_errno") == r.mlockall_errno;
+        ok = ok && j.size() == 5 && j.at("sched_fifo") == r.sched_fifo && j.at("priority") == 1 &&
+             j.at("sched_errno") == r.sched_errno && j.at("mlockall") == r.mlockall &&
+             j.at("mlockall_errno") == r.mlockall_errno;
         std::exit(ok ? 0 : 1);
       },
       testing::ExitedWithCode(0), "");

@@ -91,8 +91,8 @@ TEST(PlantLoopOnFakeBus, LockstepMatchesEachCommandAndStepsThePlant) {
 
   // The plant saw the command of every cycle: the same plant stepped by hand ends equal.
   model::DiscretePlant ref = nominal_plant();
-  const double u = proto::CommandMsg::kValveVoltage.to_physical(
-      proto::CommandMsg::kValveVoltage.to_raw(0.1));
+  const double u =
+      proto::CommandMsg::kValveVoltage.to_physical(proto::CommandMsg::kValveVoltage.to_raw(0.1));
   for (long k = 0; k < kSteps; ++k) ref.step(u);
   for (int i = 0; i < 3; ++i) EXPECT_EQ(dp.x()(i), ref.x()(i)) << i;
 

@@ -44,8 +44,10 @@ const std::vector<Row> kTable = {
     {State::kRunning, kTimedOut, kSensorValid, State::kFault, Action::kSafeState, FaultRule::kSet,
      FaultCode::kSensorTimeout},
     {State::kRunning, kStop, 0, State::kStopped, Action::kStop, FaultRule::kSet, FaultCode::kNone},
-    {State::kStartUp, kReady, 0, State::kRunning, Action::kStart, FaultRule::kSet, FaultCode::kNone},
-    {State::kStopped, kReady, 0, State::kRunning, Action::kStart, FaultRule::kSet, FaultCode::kNone},
+    {State::kStartUp, kReady, 0, State::kRunning, Action::kStart, FaultRule::kSet,
+     FaultCode::kNone},
+    {State::kStopped, kReady, 0, State::kRunning, Action::kStart, FaultRule::kSet,
+     FaultCode::kNone},
     {State::kFault, kReady | kResetEdge, 0, State::kRunning, Action::kRecover, FaultRule::kSet,
      FaultCode::kNone},
     {State::kFault, kResetEdge | kUsable, 0, State::kResetArmed, Action::kNone, FaultRule::kKeep,
@@ -300,7 +302,7 @@ TEST(Supervisor, ConfiguredNAndM) {
   cfg.invalid_cycles_to_safe = 1;
   cfg.valid_cycles_to_recover = 1;
   Drive d{cfg};
-  EXPECT_EQ(d.cycle(true), Action::kStart);  // M = 1
+  EXPECT_EQ(d.cycle(true), Action::kStart);       // M = 1
   EXPECT_EQ(d.cycle(false), Action::kSafeState);  // N = 1
   EXPECT_EQ(d.cycle(true, false), Action::kNone);
   EXPECT_EQ(d.cycle(true, true), Action::kRecover);

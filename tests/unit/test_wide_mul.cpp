@@ -63,9 +63,9 @@ class ReferenceMultiplier {
   int shift_ = 0;
 };
 
-const std::int32_t kEdges[] = {kMin,      kMin + 1, -65537, -65536, -65535, -32769, -32768,
-                               -32767,    -2,       -1,     0,      1,      2,      32767,
-                               32768,     32769,    65535,  65536,  65537,  kMax - 1, kMax};
+const std::int32_t kEdges[] = {kMin,   kMin + 1, -65537, -65536, -65535, -32769,   -32768,
+                               -32767, -2,       -1,     0,      1,      2,        32767,
+                               32768,  32769,    65535,  65536,  65537,  kMax - 1, kMax};
 
 TEST(WideMul, PartialProductsExactOnEdgeCases) {
   for (std::int32_t a : kEdges) {
@@ -94,8 +94,8 @@ TEST(WideMul, IntMultiplierOutputsUnchanged) {
   std::mt19937 rng(4242u);
   std::uniform_real_distribution<double> exponent(-32.0, 31.5);
   std::uniform_int_distribution<std::int32_t> full(kMin, kMax);
-  std::vector<double> constants = {0.0, 1.0, -1.0, 0.5, 1.5e-7, -3.0e4, 1073741823.0,
-                                   1073741824.0, 4.0e9, -4.0e9, 1.0e-18, 0.999999999};
+  std::vector<double> constants = {0.0,          1.0,          -1.0,  0.5,    1.5e-7,  -3.0e4,
+                                   1073741823.0, 1073741824.0, 4.0e9, -4.0e9, 1.0e-18, 0.999999999};
   for (int i = 0; i < 400; ++i) {
     const double c = std::exp2(exponent(rng));
     constants.push_back(i % 2 == 0 ? c : -c);

@@ -48,30 +48,51 @@ flag with an explanation wherever an observation exceeds its bound.
 
 int schedule_main(int argc, char** argv) {
   namespace cli = imptrack::timing::cli;
-  CLI::App app{"imptrack-timing schedule: worst-case response times of a CAN frame set from its DBC"};
+  CLI::App app{
+      "imptrack-timing schedule: worst-case response times of a CAN frame set from its DBC"};
   app.name("imptrack-timing schedule");
   app.footer(std::string(kAssumptions) + cli::exit_status_help() +
              "\nHere a run whose frame set is not schedulable is a requirement missed: exit 1.");
-  std::string dbc_path, bitrate = "500k", data_bitrate, log_path, json_path, plot_path, error_model, mode_text = "auto",
-                        request_id, answer_id, control_attr = "ControlCycleFrame";
+  std::string dbc_path, bitrate = "500k", data_bitrate, log_path, json_path, plot_path, error_model,
+                        mode_text = "auto", request_id, answer_id,
+                        control_attr = "ControlCycleFrame";
   std::vector<std::string> min_ia, jitter, deadline;
   bool periods_from_log = false, quiet = false;
   std::optional<double> control_rate;
-  app.add_option("--dbc", dbc_path, "DBC file: frames, GenMsgCycleTime (ms), VFrameFormat/CANFD_BRS, ControlCycleFrame");
-  app.add_option("--bitrate", bitrate, "nominal (arbitration) bit rate, 10k..8M, e.g. 125k, 500k, 1M")->capture_default_str();
-  app.add_option("--data-bitrate", data_bitrate, "CAN FD data-phase bit rate (>= --bitrate, <= 8M), e.g. 2M");
-  app.add_option("--log", log_path, "candump log (candump -L): observations next to the bounds; '-' = stdin");
-  app.add_flag("--periods-from-log", periods_from_log, "take each ID's period from the log (mean of the regular periods)");
-  app.add_option("--min-interarrival", min_ia, "ID=US: minimum inter-arrival of an event-driven message (repeatable; replaces its period)");
+  app.add_option(
+      "--dbc", dbc_path,
+      "DBC file: frames, GenMsgCycleTime (ms), VFrameFormat/CANFD_BRS, ControlCycleFrame");
+  app.add_option("--bitrate", bitrate,
+                 "nominal (arbitration) bit rate, 10k..8M, e.g. 125k, 500k, 1M")
+      ->capture_default_str();
+  app.add_option("--data-bitrate", data_bitrate,
+                 "CAN FD data-phase bit rate (>= --bitrate, <= 8M), e.g. 2M");
+  app.add_option("--log", log_path,
+                 "candump log (candump -L): observations next to the bounds; '-' = stdin");
+  app.add_flag("--periods-from-log", periods_from_log,
+               "take each ID's period from the log (mean of the regular periods)");
+  app.add_option(
+      "--min-interarrival", min_ia,
+      "ID=US: minimum inter-arrival of an event-driven message (repeatable; replaces its period)");
   app.add_option("--jitter", jitter, "ID=US: queuing jitter J (repeatable; default 0)");
   app.add_option("--deadline", deadline, "ID=US: deadline D (repeatable; default D = T)");
-  app.add_option("--error-model", error_model, "sporadic=T_ERROR_US[,burst=N]: Davis et al.'s simple error term");
-  app.add_option("--mode", mode_text, "how the log was paced: auto, lockstep, realtime, bus-paced")->capture_default_str();
-  app.add_option("--request-id", request_id, "request frame of the request/answer pair (default: DBC message SENSOR, else 0x101)");
-  app.add_option("--answer-id", answer_id, "answer frame echoing the request's counter (default: DBC message COMMAND, else 0x180)");
-  app.add_option("--control-rate", control_rate, "HZ: period of the frames sent once per control cycle (default: their GenMsgCycleTime)")
+  app.add_option("--error-model", error_model,
+                 "sporadic=T_ERROR_US[,burst=N]: Davis et al.'s simple error term");
+  app.add_option("--mode", mode_text, "how the log was paced: auto, lockstep, realtime, bus-paced")
+      ->capture_default_str();
+  app.add_option(
+      "--request-id", request_id,
+      "request frame of the request/answer pair (default: DBC message SENSOR, else 0x101)");
+  app.add_option(
+      "--answer-id", answer_id,
+      "answer frame echoing the request's counter (default: DBC message COMMAND, else 0x180)");
+  app.add_option(
+         "--control-rate", control_rate,
+         "HZ: period of the frames sent once per control cycle (default: their GenMsgCycleTime)")
       ->check(CLI::Range(1e-3, 1e6));
-  app.add_option("--control-attribute", control_attr, "message attribute marking frames sent once per control cycle")->capture_default_str();
+  app.add_option("--control-attribute", control_attr,
+                 "message attribute marking frames sent once per control cycle")
+      ->capture_default_str();
   app.add_option("--json", json_path, "write the report as JSON");
   app.add_option("--plot", plot_path, "PNG: R against T per ID (python3 + matplotlib)");
   app.add_flag("-q,--quiet", quiet, "no text report on stdout");
@@ -88,12 +109,16 @@ int schedule_main(int argc, char** argv) {
     if (!data_bitrate.empty()) {
       opt.bus.data_bitrate = cli::parse_bitrate_option("--data-bitrate", data_bitrate);
       if (opt.bus.data_bitrate < opt.bus.bitrate)
-        throw ScheduleInputError(fmt::format("--data-bitrate: {} bit/s is below the nominal --bitrate {} bit/s", opt.bus.data_bitrate,
-                                             opt.bus.bitrate));
+        throw ScheduleInputError(
+            fmt::format("--data-bitrate: {} bit/s is below the nominal --bitrate {} bit/s",
+                        opt.bus.data_bitrate, opt.bus.bitrate));
     }
-    if (dbc_path.empty() && !periods_from_log) throw ScheduleInputError("--dbc is required (or --log LOG --periods-from-log)");
-    if (periods_from_log && log_path.empty()) throw ScheduleInputError("--periods-from-log needs --log LOG");
-    for (const auto& s : min_ia) opt.min_interarrival_us.insert(parse_id_value(s, "--min-interarrival"));
+    if (dbc_path.empty() && !periods_from_log)
+      throw ScheduleInputError("--dbc is required (or --log LOG --periods-from-log)");
+    if (periods_from_log && log_path.empty())
+      throw ScheduleInputError("--periods-from-log needs --log LOG");
+    for (const auto& s : min_ia)
+      opt.min_interarrival_us.insert(parse_id_value(s, "--min-interarrival"));
     for (const auto& s : jitter) opt.jitter_us.insert(parse_id_value(s, "--jitter"));
     for (const auto& s : deadline) opt.deadline_us.insert(parse_id_value(s, "--deadline"));
     if (!error_model.empty()) opt.errors = parse_error_model(error_model);
@@ -105,18 +130,24 @@ int schedule_main(int argc, char** argv) {
     opt.periods_from_log = periods_from_log;
     if (!dbc_path.empty()) {
       std::ifstream probe(dbc_path);
-      if (!probe) throw ScheduleInputError(fmt::format("--dbc: cannot open '{}': {}", dbc_path, std::strerror(errno)));
+      if (!probe)
+        throw ScheduleInputError(
+            fmt::format("--dbc: cannot open '{}': {}", dbc_path, std::strerror(errno)));
       dbc = load_dbc(dbc_path);
       attrs = load_dbc_attributes(dbc_path);
-      for (const auto& e : dbc.errors) fmt::print(stderr, "imptrack-timing schedule: {}:{}: {}\n", dbc_path, e.line, e.reason);
-      for (const auto& e : attrs.errors) fmt::print(stderr, "imptrack-timing schedule: {}:{}: {}\n", dbc_path, e.line, e.reason);
+      for (const auto& e : dbc.errors)
+        fmt::print(stderr, "imptrack-timing schedule: {}:{}: {}\n", dbc_path, e.line, e.reason);
+      for (const auto& e : attrs.errors)
+        fmt::print(stderr, "imptrack-timing schedule: {}:{}: {}\n", dbc_path, e.line, e.reason);
       if (!dbc.errors.empty() || !attrs.errors.empty())
-        throw ScheduleInputError(fmt::format("--dbc: '{}' has {} malformed line(s), listed above", dbc_path,
-                                             dbc.errors.size() + attrs.errors.size()));
+        throw ScheduleInputError(fmt::format("--dbc: '{}' has {} malformed line(s), listed above",
+                                             dbc_path, dbc.errors.size() + attrs.errors.size()));
       if (dbc.messages.empty())
-        throw ScheduleInputError(fmt::format("--dbc: '{}' defines no message (no BO_ line): empty or not a DBC file", dbc_path));
+        throw ScheduleInputError(fmt::format(
+            "--dbc: '{}' defines no message (no BO_ line): empty or not a DBC file", dbc_path));
     }
-    auto pick = [&](const std::string& given, const char* name, std::uint32_t fallback, const char* option) {
+    auto pick = [&](const std::string& given, const char* name, std::uint32_t fallback,
+                    const char* option) {
       if (!given.empty()) {
         try {
           return parse_id_key(given);
@@ -129,7 +160,8 @@ int schedule_main(int argc, char** argv) {
     };
     if (!json_path.empty()) cli::check_output_path("--json", json_path);
     if (!plot_path.empty()) cli::check_output_path("--plot", plot_path);
-    if (!json_path.empty() && json_path == plot_path) throw ScheduleInputError("--json and --plot name the same file");
+    if (!json_path.empty() && json_path == plot_path)
+      throw ScheduleInputError("--json and --plot name the same file");
     opt.request_key = pick(request_id, "SENSOR", 0x101, "--request-id");
     opt.answer_key = pick(answer_id, "COMMAND", 0x180, "--answer-id");
   } catch (const std::exception& e) {
@@ -149,13 +181,15 @@ int schedule_main(int argc, char** argv) {
       // The model's periods as the log's nominal ones: deviations are then against T.
       for (const auto& m : dbc.messages) {
         const auto cyc = attrs.message_value(opt.cycle_attribute, m.key());
-        if (cyc && !cyc->is_text && cyc->number > 0) cfg.nominal_period_us[m.key()] = cyc->number * 1000.0;
+        if (cyc && !cyc->is_text && cyc->number > 0)
+          cfg.nominal_period_us[m.key()] = cyc->number * 1000.0;
       }
       for (const auto& [k, v] : opt.min_interarrival_us) cfg.nominal_period_us[k] = v;
     }
     std::FILE* in = log_path == "-" ? stdin : std::fopen(log_path.c_str(), "rb");
     if (!in) {
-      fmt::print(stderr, "imptrack-timing schedule: --log: cannot open '{}': {}\n", log_path, std::strerror(errno));
+      fmt::print(stderr, "imptrack-timing schedule: --log: cannot open '{}': {}\n", log_path,
+                 std::strerror(errno));
       return 2;
     }
     Analyzer an(cfg);
@@ -178,8 +212,10 @@ int schedule_main(int argc, char** argv) {
       return 2;
     }
     if (log_report->value("fd_frames", 0) > 0 && opt.bus.data_bitrate <= 0)
-      fmt::print(stderr, "imptrack-timing schedule: warning: the log has {} CAN FD frames and no --data-bitrate: their data "
-                         "phase is timed at the nominal rate\n",
+      fmt::print(stderr,
+                 "imptrack-timing schedule: warning: the log has {} CAN FD frames and no "
+                 "--data-bitrate: their data "
+                 "phase is timed at the nominal rate\n",
                  log_report->value("fd_frames", 0));
   }
 
@@ -202,12 +238,14 @@ int schedule_main(int argc, char** argv) {
     }
     mode = log_mode(*log_report, hints);
     if (periods_from_log && !wall_clock_is_loop_time(*mode))
-      set.warnings.push_back("--periods-from-log on a " + mode->value("mode", std::string()) +
-                             " log: the measured periods are the simulation's speed, not the loop's");
+      set.warnings.push_back(
+          "--periods-from-log on a " + mode->value("mode", std::string()) +
+          " log: the measured periods are the simulation's speed, not the loop's");
   }
   nlohmann::json report;
   try {
-    report = schedule_report(set, opt, log_report ? &*log_report : nullptr, mode ? &*mode : nullptr);
+    report =
+        schedule_report(set, opt, log_report ? &*log_report : nullptr, mode ? &*mode : nullptr);
   } catch (const std::exception& e) {
     fmt::print(stderr, "imptrack-timing schedule: {}\n", e.what());
     return 2;
@@ -217,8 +255,9 @@ int schedule_main(int argc, char** argv) {
   if (!quiet) std::fputs(format_schedule(report).c_str(), stdout);
 
   // Outputs are all or nothing, as for the log report.
-  if (const int rc = cli::write_outputs("imptrack-timing schedule", report.dump(2) + "\n", json_path, plot_path,
-                                        "IMPTRACK_SCHEDULE_PLOT_SCRIPT", imptrack::tools::data_file("plot_schedule.py"));
+  if (const int rc = cli::write_outputs("imptrack-timing schedule", report.dump(2) + "\n",
+                                        json_path, plot_path, "IMPTRACK_SCHEDULE_PLOT_SCRIPT",
+                                        imptrack::tools::data_file("plot_schedule.py"));
       rc != cli::kExitOk)
     return rc;
   return report["schedulable"].get<bool>() ? cli::kExitOk : cli::kExitFailed;

@@ -111,7 +111,8 @@ class ShortCoef {
   // Exact value: unit + mant 2^-(16+shift) (a double holds it exactly: 17 + 46 bits span, but
   // the mantissa has 15 bits and the unit is 2^0, so at most 47 significant bits).
   [[nodiscard]] constexpr double to_double() const noexcept {
-    return static_cast<double>(unit()) + static_cast<double>(mant()) / fixed_detail::pow2(16 + shift());
+    return static_cast<double>(unit()) +
+           static_cast<double>(mant()) / fixed_detail::pow2(16 + shift());
   }
   constexpr explicit operator double() const noexcept { return to_double(); }
 
@@ -153,14 +154,16 @@ constexpr std::int32_t mant_product(ShortCoef c, std::int32_t x) noexcept {
 constexpr std::int32_t sat_add(std::int32_t a, std::int32_t b) noexcept {
   std::int32_t s = 0;
   if (__builtin_add_overflow(a, b, &s)) {
-    return b < 0 ? std::numeric_limits<std::int32_t>::min() : std::numeric_limits<std::int32_t>::max();
+    return b < 0 ? std::numeric_limits<std::int32_t>::min()
+                 : std::numeric_limits<std::int32_t>::max();
   }
   return s;
 }
 constexpr std::int32_t sat_sub(std::int32_t a, std::int32_t b) noexcept {
   std::int32_t s = 0;
   if (__builtin_sub_overflow(a, b, &s)) {
-    return b > 0 ? std::numeric_limits<std::int32_t>::min() : std::numeric_limits<std::int32_t>::max();
+    return b > 0 ? std::numeric_limits<std::int32_t>::min()
+                 : std::numeric_limits<std::int32_t>::max();
   }
   return s;
 }
@@ -178,16 +181,16 @@ constexpr std::int32_t sat_sub(std::int32_t a, std::int32_t b) noexcept {
 inline std::int32_t mac_v6m(std::int32_t acc, std::int32_t w, std::int32_t x) noexcept {
   std::int32_t hi, lo, m;
   asm(".syntax unified\n\t"
-      "asrs  %[m], %[w], #16\n\t"    // m  = mantissa
-      "asrs  %[hi], %[x], #16\n\t"   // hi = x >> 16
-      "uxth  %[lo], %[x]\n\t"        // lo = x & 0xFFFF
-      "muls  %[hi], %[m]\n\t"        // ph = m hi
-      "muls  %[lo], %[m]\n\t"        // pl = m lo
+      "asrs  %[m], %[w], #16\n\t"   // m  = mantissa
+      "asrs  %[hi], %[x], #16\n\t"  // hi = x >> 16
+      "uxth  %[lo], %[x]\n\t"       // lo = x & 0xFFFF
+      "muls  %[hi], %[m]\n\t"       // ph = m hi
+      "muls  %[lo], %[m]\n\t"       // pl = m lo
       "asrs  %[lo], %[lo], #15\n\t"
       "lsls  %[hi], %[hi], #1\n\t"
-      "adds  %[hi], %[hi], %[lo]\n\t" // t = 2 ph + (pl >> 15)
-      "asrs  %[hi], %[w]\n\t"        // t >> (k + 1), C = bit k of t (k + 1 >= 1)
-      "adcs  %[acc], %[acc], %[hi]\n\t" // acc + round(t / 2^(k+1))
+      "adds  %[hi], %[hi], %[lo]\n\t"    // t = 2 ph + (pl >> 15)
+      "asrs  %[hi], %[w]\n\t"            // t >> (k + 1), C = bit k of t (k + 1 >= 1)
+      "adcs  %[acc], %[acc], %[hi]\n\t"  // acc + round(t / 2^(k+1))
       "bvc   1f\n\t"
       "asrs  %[acc], %[hi], #31\n\t"  // overflow: INT32_MIN if r < 0, else INT32_MAX
       "movs  %[lo], #1\n\t"
@@ -195,18 +198,18 @@ inline std::int32_t mac_v6m(std::int32_t acc, std::int32_t w, std::int32_t x) no
       "subs  %[lo], #1\n\t"
       "eors  %[acc], %[lo]\n"
       "1:\n\t"
-      "lsls  %[m], %[w], #23\n\t"    // N = unit non-zero, C = unit negative
+      "lsls  %[m], %[w], #23\n\t"  // N = unit non-zero, C = unit negative
       "bpl   3f\n\t"
       "bcs   2f\n\t"
       "adds  %[acc], %[acc], %[x]\n\t"
       "bvc   3f\n\t"
-      "asrs  %[acc], %[x], #31\n\t"   // overflow of acc + x: the sign of x
+      "asrs  %[acc], %[x], #31\n\t"  // overflow of acc + x: the sign of x
       "b     4f\n"
       "2:\n\t"
       "subs  %[acc], %[acc], %[x]\n\t"
       "bvc   3f\n\t"
       "mvns  %[acc], %[x]\n\t"
-      "asrs  %[acc], %[acc], #31\n"    // overflow of acc - x: the sign of -x
+      "asrs  %[acc], %[acc], #31\n"  // overflow of acc - x: the sign of -x
       "4:\n\t"
       "movs  %[lo], #1\n\t"
       "lsls  %[lo], %[lo], #31\n\t"
@@ -248,7 +251,9 @@ struct Arith<Fixed<QV>, ShortCoef> {
     if (c.unit() < 0) acc = short_detail::sat_sub(acc, x);
     return acc;
   }
-  static constexpr Acc add(Acc acc, Value v) noexcept { return short_detail::sat_add(acc, v.raw()); }
+  static constexpr Acc add(Acc acc, Value v) noexcept {
+    return short_detail::sat_add(acc, v.raw());
+  }
   static constexpr Value round(Acc acc) noexcept { return Value::from_raw(acc); }
   static constexpr bool is_finite(Value) noexcept { return true; }
 };
@@ -272,13 +277,14 @@ template <int Out, int A>
     negative = !negative;
   }
   std::int64_t num = a.raw();
-  if (num < 0) num = -num;  // |num| <= 2^31
+  if (num < 0) num = -num;                // |num| <= 2^31
   int bits = (Out - A) + 16 + c.shift();  // quotient = num 2^bits / den
-  while (bits > 0 && (den & 1) == 0) {  // reduce: c_c = 1 (den = 2^16) needs no division at all
+  while (bits > 0 && (den & 1) == 0) {    // reduce: c_c = 1 (den = 2^16) needs no division at all
     den /= 2;
     --bits;
   }
-  if (den == 1 && bits == 0) return Fixed<Out>::from_raw(fixed_detail::saturate32(negative ? -num : num));
+  if (den == 1 && bits == 0)
+    return Fixed<Out>::from_raw(fixed_detail::saturate32(negative ? -num : num));
   std::int64_t q = num / den;
   std::int64_t rem = num % den;
   constexpr std::int64_t kLimit = std::int64_t{1} << 32;  // beyond int32 either way: saturate

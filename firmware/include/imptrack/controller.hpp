@@ -51,10 +51,10 @@ class Controller {
   static constexpr std::size_t kModelOrder = R;
 
   struct Output {
-    Value u;          // saturated command
-    Value v;          // internal-model contribution c_c x_c[k]
-    bool saturated;   // u was clipped to a limit this step
-    bool held;        // the internal-model update was skipped (anti-windup)
+    Value u;         // saturated command
+    Value v;         // internal-model contribution c_c x_c[k]
+    bool saturated;  // u was clipped to a limit this step
+    bool held;       // the internal-model update was skipped (anti-windup)
   };
 
   // Validates the parameters once; on success `out` holds a reset, disabled controller.

@@ -29,10 +29,10 @@ constexpr std::int64_t mul_partial(std::int32_t a, std::int32_t b) noexcept {
   const std::int32_t bh = b >> 16;
   const std::uint32_t al = static_cast<std::uint32_t>(a) & 0xFFFFu;
   const std::uint32_t bl = static_cast<std::uint32_t>(b) & 0xFFFFu;
-  const std::int32_t hh = ah * bh;                              // |.| <= 2^30
-  const std::int32_t hl = ah * static_cast<std::int32_t>(bl);   // (-2^31, 2^31)
-  const std::int32_t lh = static_cast<std::int32_t>(al) * bh;   // (-2^31, 2^31)
-  const std::uint32_t ll = al * bl;                             // < 2^32
+  const std::int32_t hh = ah * bh;                             // |.| <= 2^30
+  const std::int32_t hl = ah * static_cast<std::int32_t>(bl);  // (-2^31, 2^31)
+  const std::int32_t lh = static_cast<std::int32_t>(al) * bh;  // (-2^31, 2^31)
+  const std::uint32_t ll = al * bl;                            // < 2^32
   // hh * 2^32 + ll is hh's bits over ll's (ll < 2^32): no add. The rest is modulo 2^64
   // (unsigned, defined); the true product is within int64, so the conversion back is exact.
   const std::uint64_t base = (std::uint64_t{static_cast<std::uint32_t>(hh)} << 32) | ll;

@@ -14,7 +14,7 @@
 
 #define IMPTRACK_VIOLATION(tag) imptrack_firmware_rule_violated_##tag
 
-#define IMPTRACK_FORBID_C(ret, name, params, tag)    \
+#define IMPTRACK_FORBID_C(ret, name, params, tag)         \
   extern "C" [[noreturn]] void IMPTRACK_VIOLATION(tag)(); \
   extern "C" ret name params { IMPTRACK_VIOLATION(tag)(); }
 
@@ -41,7 +41,8 @@ IMPTRACK_FORBID_C(void*, _sbrk_r, (_reent*, int), heap_sbrk_r)
 // Exceptions and the unwinder.
 IMPTRACK_FORBID_C(void*, __cxa_allocate_exception, (std::size_t), exceptions_cxa_allocate_exception)
 IMPTRACK_FORBID_C(void, __cxa_free_exception, (void*), exceptions_cxa_free_exception)
-IMPTRACK_FORBID_C(void, __cxa_throw, (void*, std::type_info*, void (*)(void*)), exceptions_cxa_throw)
+IMPTRACK_FORBID_C(void, __cxa_throw, (void*, std::type_info*, void (*)(void*)),
+                  exceptions_cxa_throw)
 IMPTRACK_FORBID_C(void, __cxa_rethrow, (), exceptions_cxa_rethrow)
 IMPTRACK_FORBID_C(void*, __cxa_begin_catch, (void*), exceptions_cxa_begin_catch)
 IMPTRACK_FORBID_C(void, __cxa_end_catch, (), exceptions_cxa_end_catch)
@@ -59,13 +60,16 @@ IMPTRACK_FORBID_C(int, sprintf, (char*, const char*, ...), stdio_sprintf)
 IMPTRACK_FORBID_C(int, snprintf, (char*, std::size_t, const char*, ...), stdio_snprintf)
 IMPTRACK_FORBID_C(int, vprintf, (const char*, __builtin_va_list), stdio_vprintf)
 IMPTRACK_FORBID_C(int, vfprintf, (imptrack_file*, const char*, __builtin_va_list), stdio_vfprintf)
-IMPTRACK_FORBID_C(int, vsnprintf, (char*, std::size_t, const char*, __builtin_va_list), stdio_vsnprintf)
+IMPTRACK_FORBID_C(int, vsnprintf, (char*, std::size_t, const char*, __builtin_va_list),
+                  stdio_vsnprintf)
 IMPTRACK_FORBID_C(int, puts, (const char*), stdio_puts)
 IMPTRACK_FORBID_C(int, fputs, (const char*, imptrack_file*), stdio_fputs)
 IMPTRACK_FORBID_C(int, putchar, (int), stdio_putchar)
 IMPTRACK_FORBID_C(int, fputc, (int, imptrack_file*), stdio_fputc)
-IMPTRACK_FORBID_C(std::size_t, fwrite, (const void*, std::size_t, std::size_t, imptrack_file*), stdio_fwrite)
-IMPTRACK_FORBID_C(std::size_t, fread, (void*, std::size_t, std::size_t, imptrack_file*), stdio_fread)
+IMPTRACK_FORBID_C(std::size_t, fwrite, (const void*, std::size_t, std::size_t, imptrack_file*),
+                  stdio_fwrite)
+IMPTRACK_FORBID_C(std::size_t, fread, (void*, std::size_t, std::size_t, imptrack_file*),
+                  stdio_fread)
 IMPTRACK_FORBID_C(imptrack_file*, fopen, (const char*, const char*), stdio_fopen)
 IMPTRACK_FORBID_C(int, fflush, (imptrack_file*), stdio_fflush)
 IMPTRACK_FORBID_C(int, _write, (int, const void*, std::size_t), stdio_write)

@@ -36,8 +36,7 @@
 
 // Instruction-count probes: global labels (no instruction of their own) at the boundaries of the
 // control cycle and of the control step. The memory clobber keeps loads and stores on their side.
-#define IMPTRACK_PIL_LABEL(name) \
-  asm volatile(".global " #name "\n" #name ":" ::: "memory")
+#define IMPTRACK_PIL_LABEL(name) asm volatile(".global " #name "\n" #name ":" ::: "memory")
 
 namespace {
 
@@ -93,7 +92,7 @@ constexpr bool bus_params_ok() {
 }
 static_assert(bus_params_ok(), "controller parameters rejected by Controller::create");
 
-Ctl g_controller;                                                  // record path (run-time create)
+Ctl g_controller;                                                // record path (run-time create)
 constinit Axis g_axis{make_bus_controller(), kGains, kScaling};  // bus path: the application
 using Port = ih::targets::SemihostingCanPort<kN>;
 using Clock = ih::targets::RecordClock;
@@ -131,9 +130,10 @@ __attribute__((noipa)) void control_cycle(Ctl& c, const Input& in, ih::pil::Outp
 }
 
 // The full cycle on the bus path, through the firmware's run-time and application: the node
-// receives REFERENCE(k) and SENSOR(k) from the port until it is empty (Node::drain) (decode + CRC check each,
-// conversion to controller units, enable request, step, COMMAND(k) conversion + encode + CRC,
-// sent to the port). A rejected frame yields no command (the port records an all-zero frame).
+// receives REFERENCE(k) and SENSOR(k) from the port until it is empty (Node::drain) (decode + CRC
+// check each, conversion to controller units, enable request, step, COMMAND(k) conversion + encode
+// + CRC, sent to the port). A rejected frame yields no command (the port records an all-zero
+// frame).
 __attribute__((noipa)) void bus_cycle(PilNode& node) { (void)node.drain(); }
 
 // Cost of one CRC-8 over a frame (data ID + 7 bytes), measured once at start-up by the trace
@@ -173,16 +173,26 @@ struct MacVector {
   std::int32_t acc, mant, shift, unit, x;
 };
 constexpr MacVector kMacVectors[] = {
-    {0, 16384, 0, 0, 123456789},           {0, -32767, 30, 0, -2147483647 - 1},
-    {0, 32767, 0, 0, 2147483647},          {0, -32767, 0, 0, 2147483647},
-    {0, 32767, 0, 0, -2147483647 - 1},     {2147483000, 32767, 0, 0, 2147483647},
-    {-2147483000, 32767, 0, 0, -2147483647 - 1}, {5, 0, 0, 1, 2147483647},
-    {2147483647, 0, 0, 1, 1},              {-2147483647 - 1, 0, 0, 1, -1},
-    {-2147483647 - 1, 0, 0, -1, 1},        {2147483647, 0, 0, -1, -1},
-    {0, 0, 0, -1, -2147483647 - 1},        {12345, -21990, 24, 1, 987654321},
-    {-7, 21475, 16, 0, -3},                {1, 1, 30, 0, 1},
-    {0, -1, 30, 0, -1},                    {0, 3, 1, -1, 65535},
-    {1000, -32767, 5, 1, -65536},          {-1000, 32767, 29, -1, 65537},
+    {0, 16384, 0, 0, 123456789},
+    {0, -32767, 30, 0, -2147483647 - 1},
+    {0, 32767, 0, 0, 2147483647},
+    {0, -32767, 0, 0, 2147483647},
+    {0, 32767, 0, 0, -2147483647 - 1},
+    {2147483000, 32767, 0, 0, 2147483647},
+    {-2147483000, 32767, 0, 0, -2147483647 - 1},
+    {5, 0, 0, 1, 2147483647},
+    {2147483647, 0, 0, 1, 1},
+    {-2147483647 - 1, 0, 0, 1, -1},
+    {-2147483647 - 1, 0, 0, -1, 1},
+    {2147483647, 0, 0, -1, -1},
+    {0, 0, 0, -1, -2147483647 - 1},
+    {12345, -21990, 24, 1, 987654321},
+    {-7, 21475, 16, 0, -3},
+    {1, 1, 30, 0, 1},
+    {0, -1, 30, 0, -1},
+    {0, 3, 1, -1, 65535},
+    {1000, -32767, 5, 1, -65536},
+    {-1000, 32767, 29, -1, 65537},
 };
 constexpr std::int32_t mac_reference(const MacVector& v) {
   return ih::Arith<Value, Coef>::mac(v.acc, ih::ShortCoef::from_fields(v.mant, v.shift, v.unit),
@@ -199,7 +209,8 @@ bool mac_self_test() {
   for (std::size_t i = 0; i < std::size(kMacVectors); ++i) {
     volatile std::int32_t acc = kMacVectors[i].acc;
     volatile std::int32_t x = kMacVectors[i].x;
-    const auto c = ih::ShortCoef::from_fields(kMacVectors[i].mant, kMacVectors[i].shift, kMacVectors[i].unit);
+    const auto c =
+        ih::ShortCoef::from_fields(kMacVectors[i].mant, kMacVectors[i].shift, kMacVectors[i].unit);
     if (ih::Arith<Value, Coef>::mac(acc, c, Value::from_raw(x)) != kMacExpected[i]) return false;
   }
   return true;

@@ -3,7 +3,10 @@
 // __cxa_throw, the catch __cxa_begin_catch and the personality routine. (The nano libstdc++ the
 // images link is itself built without exceptions: its std::__throw_* call abort(), which fails
 // to link too, for want of _exit/_kill.)
-extern "C" [[noreturn]] void imptrack_target_fatal(const char*) { for (;;) {} }
+extern "C" [[noreturn]] void imptrack_target_fatal(const char*) {
+  for (;;) {
+  }
+}
 int main(int argc, char**) {
   try {
     if (argc > 100) throw 42;

@@ -1,6 +1,9 @@
 // Link probe: must FAIL to link (stdio).
 #include <cstdio>
-extern "C" [[noreturn]] void imptrack_target_fatal(const char*) { for (;;) {} }
+extern "C" [[noreturn]] void imptrack_target_fatal(const char*) {
+  for (;;) {
+  }
+}
 int main() {
   std::printf("%d\n", 42);
   return 0;

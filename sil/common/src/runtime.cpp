@@ -102,7 +102,8 @@ void LaunchOptions::signal_ready(const char* prog) {
   ready_fd_ = -1;  // once
   // A launcher that closed its end would raise SIGPIPE and kill the program: ignored for this
   // one write (the signal is synchronous to the write, so restoring the handler is exact).
-  struct sigaction ign {}, old {};
+  struct sigaction ign {
+  }, old{};
   ign.sa_handler = SIG_IGN;
   sigemptyset(&ign.sa_mask);
   ::sigaction(SIGPIPE, &ign, &old);
@@ -122,8 +123,8 @@ void LaunchOptions::signal_ready(const char* prog) {
   ::sigaction(SIGPIPE, &old, nullptr);
   ::close(fd);
   if (err != 0) {
-    std::fprintf(stderr, "%s: warning: --ready-fd %d: cannot write the ready line (%s)\n", prog,
-                 fd, std::strerror(err));
+    std::fprintf(stderr, "%s: warning: --ready-fd %d: cannot write the ready line (%s)\n", prog, fd,
+                 std::strerror(err));
   }
 }
 

@@ -45,7 +45,8 @@ Poly balance_roots(const Poly& p, const std::vector<double>& t) {
   if (n == 0 || !(c0 > 0) || !(cn > 0) || !std::isfinite(c0) || !std::isfinite(cn)) return p;
   const int m = static_cast<int>(std::lround(std::log2(cn / c0) / static_cast<double>(n)));
   const int e = -static_cast<int>(std::lround(std::log2(cn)));
-  if (std::abs(m) * static_cast<long>(n) + std::abs(e) > 900) return p;  // keep the scaled values normal
+  if (std::abs(m) * static_cast<long>(n) + std::abs(e) > 900)
+    return p;  // keep the scaled values normal
   Poly out(p.size());
   for (std::size_t i = 0; i <= n; ++i) {
     out[i] = p[i].scaled(Interval(std::ldexp(1.0, e + m * static_cast<int>(n - i))));
@@ -60,7 +61,8 @@ bool summable(const Eigen::MatrixXd& a) { return std::isfinite(a.cwiseAbs().sum(
 // Eigenvalues after the model library's power-of-two balancing (an exact similarity); NaN for a
 // matrix that is not finite (callers turn that into "not stable").
 Eigen::VectorXcd eigenvalues_balanced(const Eigen::MatrixXd& a) {
-  if (!summable(a)) return Eigen::VectorXcd::Constant(a.rows(), std::numeric_limits<double>::quiet_NaN());
+  if (!summable(a))
+    return Eigen::VectorXcd::Constant(a.rows(), std::numeric_limits<double>::quiet_NaN());
   const Eigen::VectorXd d = model::balance(a);
   const Eigen::MatrixXd m = d.cwiseInverse().asDiagonal() * a * d.asDiagonal();
   Eigen::EigenSolver<Eigen::MatrixXd> es(m, false);
@@ -90,9 +92,11 @@ std::vector<std::vector<double>> grid_points(const Spec& s, int g) {
 double poly_max_real_root(const std::vector<double>& c) {  // c: highest first
   std::size_t k = c.size() - 1;
   if (k == 0) return -std::numeric_limits<double>::infinity();
-  Eigen::MatrixXd comp = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k));
+  Eigen::MatrixXd comp =
+      Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k));
   for (std::size_t j = 0; j < k; ++j) comp(0, static_cast<Eigen::Index>(j)) = -c[j + 1] / c[0];
-  for (std::size_t i = 1; i < k; ++i) comp(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(i - 1)) = 1.0;
+  for (std::size_t i = 1; i < k; ++i)
+    comp(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(i - 1)) = 1.0;
   return eigenvalues_balanced(comp).real().maxCoeff();
 }
 
@@ -163,7 +167,8 @@ const char* stop_text(Certificate::Stop s) {
     case Certificate::Stop::kProven: return "proven";
     case Certificate::Stop::kCounterexample: return "counterexample";
     case Certificate::Stop::kBudget: return "box budget exhausted";
-    case Certificate::Stop::kTooSmall: return "undecided: a box reached the minimum width (a condition touches 0)";
+    case Certificate::Stop::kTooSmall:
+      return "undecided: a box reached the minimum width (a condition touches 0)";
   }
   return "?";
 }
@@ -184,7 +189,8 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
     if (!active[i]) centre[i] = 0.0;
   }
   std::vector<double> scale(nc);
-  for (std::size_t k = 0; k < nc; ++k) scale[k] = std::max(std::abs(conds[k].eval_mid(centre)), 1e-300);
+  for (std::size_t k = 0; k < nc; ++k)
+    scale[k] = std::max(std::abs(conds[k].eval_mid(centre)), 1e-300);
   cert.min_rel_lower = std::numeric_limits<double>::infinity();
   std::size_t nact = 0;
   for (std::size_t i = 0; i < l; ++i) nact += active[i] ? 1 : 0;
@@ -210,12 +216,15 @@ Certificate prove_positive(const std::vector<MPoly>& conds, const std::vector<st
   cert.boxes = 1;
   cert.max_pending = 1;
   double proven = 0.0;  // volume fraction of the box where every condition is proven
-  std::vector<std::vector<Interval>> pw(l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
-  std::vector<std::vector<Interval>> pm(l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
+  std::vector<std::vector<Interval>> pw(
+      l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
+  std::vector<std::vector<Interval>> pm(
+      l, std::vector<Interval>(static_cast<std::size_t>(maxdeg) + 1, Interval(1.0)));
   std::vector<double> w(l), mid(l);
   auto finish = [&](Certificate::Stop why) {
     cert.stop = why;
-    cert.budget_exhausted = why == Certificate::Stop::kBudget || why == Certificate::Stop::kTooSmall;
+    cert.budget_exhausted =
+        why == Certificate::Stop::kBudget || why == Certificate::Stop::kTooSmall;
     cert.proven_fraction = proven;
     return cert;
   };
@@ -288,7 +297,8 @@ std::vector<bool> active_dims(const Spec& s) {
 }
 }  // namespace
 
-Eigen::MatrixXd ct_closed_loop(const Spec& s, const std::vector<double>& f, const std::vector<double>& t) {
+Eigen::MatrixXd ct_closed_loop(const Spec& s, const std::vector<double>& f,
+                               const std::vector<double>& t) {
   const auto n = static_cast<Eigen::Index>(s.n()), r = static_cast<Eigen::Index>(s.r());
   const PlantAt p = plant_at(s, t);
   Eigen::MatrixXd m = Eigen::MatrixXd::Zero(n + r, n + r);
@@ -363,8 +373,8 @@ SdParts sd_parts(const Spec& s, const std::vector<double>& f, const PlantAt& p, 
 }
 }  // namespace
 
-Eigen::MatrixXd sd_closed_loop(const Spec& s, const std::vector<double>& f, const std::vector<double>& t,
-                               double ts, int delay) {
+Eigen::MatrixXd sd_closed_loop(const Spec& s, const std::vector<double>& f,
+                               const std::vector<double>& t, double ts, int delay) {
   const auto n = static_cast<Eigen::Index>(s.n()), r = static_cast<Eigen::Index>(s.r());
   const PlantAt p = plant_at(s, t);
   const Eigen::Index dim0 = n + r + delay;
@@ -391,11 +401,13 @@ Eigen::MatrixXd sd_closed_loop(const Spec& s, const std::vector<double>& f, cons
   return m;
 }
 
-SdResult analyze_sampled(const Spec& s, const std::vector<double>& f, double ts, int delay, int grid,
-                         bool refine) {
+SdResult analyze_sampled(const Spec& s, const std::vector<double>& f, double ts, int delay,
+                         int grid, bool refine) {
   SdResult res;
   res.rho = -1;
-  auto eval = [&](const std::vector<double>& t) { return spectral_radius(sd_closed_loop(s, f, t, ts, delay)); };
+  auto eval = [&](const std::vector<double>& t) {
+    return spectral_radius(sd_closed_loop(s, f, t, ts, delay));
+  };
   auto consider = [&](const std::vector<double>& t) {
     const double v = eval(t);
     if (v > res.rho) {
@@ -442,14 +454,17 @@ MinRate min_stable_rate(const Spec& s, const std::vector<double>& f, int delay) 
   MinRate mr;
   mr.lo_hz = 10.0;
   mr.hi_hz = 1e5;
-  auto stable = [&](double hz) { return analyze_sampled(s, f, 1.0 / hz, delay, 5, false).rho < 1.0; };
+  auto stable = [&](double hz) {
+    return analyze_sampled(s, f, 1.0 / hz, delay, 5, false).rho < 1.0;
+  };
   std::vector<double> rates;
   for (int k = 0; k <= 40; ++k) rates.push_back(mr.lo_hz * std::pow(10.0, k / 10.0));
   std::vector<bool> st;
   for (double hz : rates) st.push_back(stable(hz));
   // lowest index from which everything above is stable
   int first = static_cast<int>(rates.size());
-  for (int k = static_cast<int>(rates.size()) - 1; k >= 0 && st[static_cast<std::size_t>(k)]; --k) first = k;
+  for (int k = static_cast<int>(rates.size()) - 1; k >= 0 && st[static_cast<std::size_t>(k)]; --k)
+    first = k;
   for (int k = 0; k < first; ++k) {
     if (st[static_cast<std::size_t>(k)]) mr.monotone = false;
   }
@@ -461,10 +476,12 @@ MinRate min_stable_rate(const Spec& s, const std::vector<double>& f, int delay) 
     mr.rate_hz = rates[0];
     return mr;
   }
-  double lo = rates[static_cast<std::size_t>(first - 1)], hi = rates[static_cast<std::size_t>(first)];
+  double lo = rates[static_cast<std::size_t>(first - 1)],
+         hi = rates[static_cast<std::size_t>(first)];
   for (int it = 0; it < 30 && hi / lo > 1.0005; ++it) {
     const double m = std::sqrt(lo * hi);
-    if (stable(m)) hi = m; else lo = m;
+    if (stable(m)) hi = m;
+    else lo = m;
   }
   mr.rate_hz = hi;
   return mr;
@@ -534,11 +551,14 @@ Chain find_chain(const Spec& s) {
     const Poly& col = cols[j + 1];
     const int deg = degree_of(col);
     if (deg < 0 || deg >= static_cast<int>(N)) {
-      throw SpecError("plant", "gain " + std::to_string(j + 1) + " does not enter the closed-loop polynomial");
+      throw SpecError(
+          "plant", "gain " + std::to_string(j + 1) + " does not enter the closed-loop polynomial");
     }
     if (c.gain[static_cast<std::size_t>(deg)] != -1) {
-      throw SpecError("plant", "no positive up-augmentation chain with a signed-permutation T: two gains give degree " +
-                                   std::to_string(deg));
+      throw SpecError(
+          "plant",
+          "no positive up-augmentation chain with a signed-permutation T: two gains give degree " +
+              std::to_string(deg));
     }
     const MPoly& lead = col[N - static_cast<std::size_t>(deg)];
     int sign = 0;
@@ -569,11 +589,13 @@ std::vector<double> eps_from_gains(const Chain& c, const std::vector<double>& f)
   std::vector<double> eps(N);
   const double g0 = f[static_cast<std::size_t>(c.gain[0])] * c.sign[0];  // = 1 / eps_N
   eps[N - 1] = 1.0 / g0;
-  for (std::size_t k = 1; k < N; ++k) eps[k - 1] = f[static_cast<std::size_t>(c.gain[k])] * c.sign[k] * eps[N - 1];
+  for (std::size_t k = 1; k < N; ++k)
+    eps[k - 1] = f[static_cast<std::size_t>(c.gain[k])] * c.sign[k] * eps[N - 1];
   return eps;
 }
 
-std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const std::vector<double>& eps,
+std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c,
+                                         const std::vector<double>& eps,
                                          long max_boxes_per_attempt) {
   const auto cols = a_star_star(s);
   const std::size_t N = s.n() + s.r(), l = s.l();
@@ -604,15 +626,18 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
     auto robust_grid = [&](double e) {
       for (const auto& t : pts) {
         std::vector<double> cf(k + 1);
-        for (std::size_t i = 0; i <= k; ++i) cf[i] = pk_prev[i].eval_mid(t) + e * gk_t[i].eval_mid(t);
+        for (std::size_t i = 0; i <= k; ++i)
+          cf[i] = pk_prev[i].eval_mid(t) + e * gk_t[i].eval_mid(t);
         if (!(cf[0] > 0) || poly_max_real_root(cf) >= 0) return false;
       }
       return true;
     };
-    auto edge = [&](double good, double bad) {  // bisection (geometric) between a robust and a non-robust eps
+    auto edge = [&](double good,
+                    double bad) {  // bisection (geometric) between a robust and a non-robust eps
       for (int it = 0; it < 40 && std::max(good, bad) / std::min(good, bad) > 1 + 1e-6; ++it) {
         const double m = std::sqrt(good * bad);
-        if (robust_grid(m)) good = m; else bad = m;
+        if (robust_grid(m)) good = m;
+        else bad = m;
       }
       return good;
     };
@@ -656,7 +681,8 @@ std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const st
       // certify [a, b] inside the component, eps as an extra box variable; on failure shrink
       // (first component: halve b, as (0, sup) is the theory's interval; otherwise towards the
       // given eps or the component's middle)
-      const double centre = si.given_inside ? given : (std::isfinite(hi_c) ? std::sqrt(lo_c * hi_c) : 10.0 * lo_c);
+      const double centre =
+          si.given_inside ? given : (std::isfinite(hi_c) ? std::sqrt(lo_c * hi_c) : 10.0 * lo_c);
       double b = std::isfinite(hi_c) ? 0.95 * hi_c : 10.0 * (si.given_inside ? given : 10.0 * lo_c);
       if (si.given_inside) b = std::max(b, given);
       auto lower_for = [&](double bb) {
@@ -728,7 +754,8 @@ Solvability check_theorem2(const Spec& s) {
   const Poly pa = charpoly_m(a, l), pabc = charpoly_m(abc, l);
   Poly num(pa.size());
   for (std::size_t i = 0; i < pa.size(); ++i) num[i] = pa[i] - pabc[i];  // c adj(sI-A) b
-  Eigen::MatrixXd ar = model::reference_matrix(Eigen::Map<const Eigen::VectorXd>(s.ref_d.data(), r));
+  Eigen::MatrixXd ar =
+      model::reference_matrix(Eigen::Map<const Eigen::VectorXd>(s.ref_d.data(), r));
   const auto roots = eigenvalues_balanced(ar);
   auto pts = vertices_t(s);
   for (const auto& t : grid_points(s, 7)) pts.push_back(t);
@@ -745,10 +772,12 @@ Solvability check_theorem2(const Spec& s) {
       }
       if (mag == 0 || std::abs(v) <= 1e-9 * mag) {
         std::ostringstream os;
-        os << "Theorem 2 violated: the reference-model root " << lam.real() << (lam.imag() >= 0 ? "+" : "")
-           << lam.imag() << "j is a zero of c adj(sI - A) b at q = (";
+        os << "Theorem 2 violated: the reference-model root " << lam.real()
+           << (lam.imag() >= 0 ? "+" : "") << lam.imag()
+           << "j is a zero of c adj(sI - A) b at q = (";
         const auto q = s.to_q(t);
-        for (std::size_t i = 0; i < q.size(); ++i) os << (i ? ", " : "") << s.params[i].name << "=" << q[i];
+        for (std::size_t i = 0; i < q.size(); ++i)
+          os << (i ? ", " : "") << s.params[i].name << "=" << q[i];
         os << "): robust tracking of this reference is not solvable";
         sv.ok = false;
         sv.message = os.str();
@@ -760,8 +789,8 @@ Solvability check_theorem2(const Spec& s) {
   return sv;
 }
 
-SimResult simulate(const Spec& s, const std::vector<double>& f, const std::vector<double>& t, double ts,
-                   int delay, double duration) {
+SimResult simulate(const Spec& s, const std::vector<double>& f, const std::vector<double>& t,
+                   double ts, int delay, double duration) {
   const auto n = static_cast<Eigen::Index>(s.n()), r = static_cast<Eigen::Index>(s.r());
   const PlantAt p = plant_at(s, t);
   const Eigen::VectorXd dvec = Eigen::Map<const Eigen::VectorXd>(s.ref_d.data(), r);
@@ -814,8 +843,12 @@ SimResult simulate(const Spec& s, const std::vector<double>& f, const std::vecto
     sr.peak_e = std::max(sr.peak_e, std::abs(e));
     if (k >= tail_start) sr.tail_max_e = std::max(sr.tail_max_e, std::abs(e));
     sr.peak_u = std::max(sr.peak_u, std::abs(u));
-    for (Eigen::Index i = 0; i < r; ++i) sr.peak_xc[static_cast<std::size_t>(i)] = std::max(sr.peak_xc[static_cast<std::size_t>(i)], std::abs(x(n + 2 * r + i)));
-    for (Eigen::Index i = 0; i < n; ++i) sr.peak_x[static_cast<std::size_t>(i)] = std::max(sr.peak_x[static_cast<std::size_t>(i)], std::abs(x(i)));
+    for (Eigen::Index i = 0; i < r; ++i)
+      sr.peak_xc[static_cast<std::size_t>(i)] =
+          std::max(sr.peak_xc[static_cast<std::size_t>(i)], std::abs(x(n + 2 * r + i)));
+    for (Eigen::Index i = 0; i < n; ++i)
+      sr.peak_x[static_cast<std::size_t>(i)] =
+          std::max(sr.peak_x[static_cast<std::size_t>(i)], std::abs(x(i)));
     nx.noalias() = m * x;
     x.swap(nx);
     if (!std::isfinite(e) || std::abs(e) > 1e6) {

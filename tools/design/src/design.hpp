@@ -30,7 +30,8 @@ inline constexpr int kMaxSplitsPerDim = 40;  // a side is never split below 1e-1
 struct Certificate {
   enum class Stop { kProven, kCounterexample, kBudget, kTooSmall };
   bool certified = false;
-  bool budget_exhausted = false;  // undecided: budget reached (kBudget) or a box too small (kTooSmall)
+  bool budget_exhausted =
+      false;  // undecided: budget reached (kBudget) or a box too small (kTooSmall)
   Stop stop = Stop::kProven;
   long boxes = 0;                 // boxes created (counted against max_boxes)
   long max_pending = 0;           // peak number of boxes held
@@ -56,12 +57,14 @@ struct CtResult {
   std::vector<double> worst_grid_q;
 };
 inline constexpr long kCtBoxBudget = 200000;  // boxes created
-CtResult analyze_continuous(const Spec& s, const std::vector<double>& f, long max_boxes = kCtBoxBudget);
+CtResult analyze_continuous(const Spec& s, const std::vector<double>& f,
+                            long max_boxes = kCtBoxBudget);
 
 // Numerical closed loop
-Eigen::MatrixXd ct_closed_loop(const Spec& s, const std::vector<double>& f, const std::vector<double>& t);
-Eigen::MatrixXd sd_closed_loop(const Spec& s, const std::vector<double>& f, const std::vector<double>& t,
-                               double ts, int delay);
+Eigen::MatrixXd ct_closed_loop(const Spec& s, const std::vector<double>& f,
+                               const std::vector<double>& t);
+Eigen::MatrixXd sd_closed_loop(const Spec& s, const std::vector<double>& f,
+                               const std::vector<double>& t, double ts, int delay);
 double spectral_radius(const Eigen::MatrixXd& m);
 double max_real_part(const Eigen::MatrixXd& m);
 
@@ -70,8 +73,8 @@ struct SdResult {
   std::vector<double> worst_t;
 };
 // Vertices + grid^l points + local refinement from the worst point.
-SdResult analyze_sampled(const Spec& s, const std::vector<double>& f, double ts, int delay, int grid,
-                         bool refine);
+SdResult analyze_sampled(const Spec& s, const std::vector<double>& f, double ts, int delay,
+                         int grid, bool refine);
 struct MinRate {
   double rate_hz = 0;  // 0 if unstable over the whole range
   bool monotone = true;
@@ -90,26 +93,27 @@ Chain find_chain(const Spec& s);
 std::vector<double> gains_from_eps(const Chain& c, const std::vector<double>& eps);
 std::vector<double> eps_from_gains(const Chain& c, const std::vector<double>& f);
 struct StepInterval {
-  int step = 0;                 // eps index 1..N
+  int step = 0;  // eps index 1..N
   // Robust components of eps_k on the log scan (edges refined by bisection; vertices + 4^l grid):
   // the robust set need not be an interval (root locus crossings). A lower end of 0 means the
   // component reaches down to the smallest eps scanned, as the theory predicts for the first.
   std::vector<std::pair<double, double>> components;
-  double inf_grid = 0;          // the reported component: the one holding the given eps, else the first
-  double sup_grid = 0;          // its upper end (inf if unbounded on the scan; 0 if none found)
-  bool given_inside = false;    // the given eps_k is robust on the grid and in this component
+  double inf_grid = 0;  // the reported component: the one holding the given eps, else the first
+  double sup_grid = 0;  // its upper end (inf if unbounded on the scan; 0 if none found)
+  bool given_inside = false;  // the given eps_k is robust on the grid and in this component
   double cert_lo = 0, cert_hi = 0;
   bool certified = false;
-  long boxes = 0;               // boxes created over all attempts (<= attempts * budget)
+  long boxes = 0;  // boxes created over all attempts (<= attempts * budget)
   int attempts = 0;
-  long max_pending = 0;         // peak boxes held by the prover (memory), over the attempts
-  std::string status;           // "certified", or why not ("not proven: box budget exhausted", ...)
+  long max_pending = 0;  // peak boxes held by the prover (memory), over the attempts
+  std::string status;    // "certified", or why not ("not proven: box budget exhausted", ...)
 };
 inline constexpr long kStepBoxBudget = 5000;  // boxes created per certification attempt
 inline constexpr int kStepAttempts = 4;       // attempts per step, each on a smaller interval
 // eps_k's interval with eps_1..eps_{k-1} fixed at eps[0..k-2]. The certificate takes eps_k as an
 // extra box variable; when every attempt fails the step is reported "not proven" (never fatal).
-std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c, const std::vector<double>& eps,
+std::vector<StepInterval> step_intervals(const Spec& s, const Chain& c,
+                                         const std::vector<double>& eps,
                                          long max_boxes_per_attempt = kStepBoxBudget);
 
 // Theorem 2: zeros of c adj(sI - A) b must not be unstable roots of the reference polynomial.
@@ -125,8 +129,8 @@ struct SimResult {
   double peak_e = 0;
   std::vector<double> peak_x;
 };
-SimResult simulate(const Spec& s, const std::vector<double>& f, const std::vector<double>& t, double ts,
-                   int delay, double duration);
+SimResult simulate(const Spec& s, const std::vector<double>& f, const std::vector<double>& t,
+                   double ts, int delay, double duration);
 
 struct SynthResult {
   std::vector<double> f, eps;
@@ -146,7 +150,8 @@ std::vector<std::vector<double>> vertices_t(const Spec& s);
 
 // Namespace (and file stem) of the header: the spec name and the rate, e.g. hydraulic_1khz.
 std::string header_namespace(const Spec& s, double rate_hz);
-// Firmware header for gains f at the rate and delay, namespace imptrack::params::<header_namespace>.
+// Firmware header for gains f at the rate and delay, namespace
+// imptrack::params::<header_namespace>.
 std::string make_header(const Spec& s, const std::vector<double>& f, double rate_hz, int delay,
                         const std::string& provenance);
 

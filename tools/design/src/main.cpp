@@ -37,7 +37,9 @@ struct Stopwatch {
     last = now;
     return d;
   }
-  [[nodiscard]] double total() const { return std::chrono::duration<double>(Clock::now() - start).count(); }
+  [[nodiscard]] double total() const {
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  }
 };
 
 std::string g6(double v) {
@@ -66,8 +68,8 @@ std::vector<double> parse_gains(const std::string& text, std::size_t want) {
     v.push_back(x);
   }
   if (v.size() != want) {
-    throw BadInput("--gains: expected " + std::to_string(want) + " comma-separated values (n + r), got " +
-                   std::to_string(v.size()));
+    throw BadInput("--gains: expected " + std::to_string(want) +
+                   " comma-separated values (n + r), got " + std::to_string(v.size()));
   }
   return v;
 }
@@ -79,17 +81,21 @@ std::vector<double> parse_gains(const std::string& text, std::size_t want) {
 void check_output_path(const std::string& option, const std::string& path) {
   if (path.empty()) return;
   const std::filesystem::path p(path);
-  const std::filesystem::path dir = p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
+  const std::filesystem::path dir =
+      p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec)) {
     throw BadInput(option + ": directory '" + dir.string() + "' does not exist");
   }
-  if (std::filesystem::is_directory(p, ec)) throw BadInput(option + ": '" + path + "' is a directory");
+  if (std::filesystem::is_directory(p, ec))
+    throw BadInput(option + ": '" + path + "' is a directory");
   const std::string tmp = path + ".tmp";
   const bool existed = std::filesystem::exists(tmp, ec);
   {
     std::ofstream probe(tmp, std::ios::binary | std::ios::app);
-    if (!probe) throw BadInput(option + ": cannot create '" + tmp + "' (the file is written there, then renamed)");
+    if (!probe)
+      throw BadInput(option + ": cannot create '" + tmp +
+                     "' (the file is written there, then renamed)");
   }
   if (!existed) std::filesystem::remove(tmp, ec);
 }
@@ -147,7 +153,8 @@ struct Options {
 };
 
 // Full analysis of gains f; fills the report and prints it.
-Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay, bool with_min_rate) {
+Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay,
+             bool with_min_rate) {
   Json rep;
   const auto names = gain_names(s);
   rep["spec"] = s.name;
@@ -176,30 +183,33 @@ Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay
                        {"max_pending_boxes", ct.cert.max_pending},
                        {"max_real_part_grid", ct.max_real_part_grid},
                        {"worst_grid_q", q_json(s, ct.worst_grid_q)}};
-  std::cout << "continuous time: certified " << (ct.cert.certified ? "YES" : "NO") << " (Lienard-Chipart, interval "
+  std::cout << "continuous time: certified " << (ct.cert.certified ? "YES" : "NO")
+            << " (Lienard-Chipart, interval "
             << "arithmetic, " << ct.cert.boxes << " boxes)";
   if (ct.cert.certified) {
     rep["continuous"]["min_relative_lower_bound"] = ct.cert.min_rel_lower;
     rep["continuous"]["weakest_condition"] = ct.cert.weakest;
-    std::cout << "; smallest proven lower bound " << g6(ct.cert.min_rel_lower) << " x its centre value ("
-              << ct.cert.weakest << ")";
+    std::cout << "; smallest proven lower bound " << g6(ct.cert.min_rel_lower)
+              << " x its centre value (" << ct.cert.weakest << ")";
   }
   std::cout << "\n";
   if (!ct.cert.certified && ct.counter_source != "prover") {
-    std::cout << "  undecided: " << stop_text(ct.cert.stop) << "; proven on " << g6(100.0 * ct.cert.proven_fraction)
-              << " % of the box\n";
+    std::cout << "  undecided: " << stop_text(ct.cert.stop) << "; proven on "
+              << g6(100.0 * ct.cert.proven_fraction) << " % of the box\n";
   }
   if (!ct.counter_q.empty()) {
-    const std::string cond = ct.counter_source == "prover" ? ct.cert.failed_condition : "max real part on the grid";
+    const std::string cond =
+        ct.counter_source == "prover" ? ct.cert.failed_condition : "max real part on the grid";
     rep["continuous"]["counterexample"] = {{"q", q_json(s, ct.counter_q)},
                                            {"source", ct.counter_source},
                                            {"condition", cond},
                                            {"root_re", ct.counter_root.real()},
                                            {"root_im", ct.counter_root.imag()}};
     std::cout << "  counterexample q = " << q_str(s, ct.counter_q) << ": "
-              << (ct.counter_source == "prover" ? ct.cert.failed_condition + " <= 0" : "unstable grid point")
-              << ", closed-loop root " << g6(ct.counter_root.real()) << (ct.counter_root.imag() >= 0 ? "+" : "")
-              << g6(ct.counter_root.imag()) << "j\n";
+              << (ct.counter_source == "prover" ? ct.cert.failed_condition + " <= 0"
+                                                : "unstable grid point")
+              << ", closed-loop root " << g6(ct.counter_root.real())
+              << (ct.counter_root.imag() >= 0 ? "+" : "") << g6(ct.counter_root.imag()) << "j\n";
   }
   std::cout << "  max real part over vertices + 9^l grid: " << g6(ct.max_real_part_grid) << " at "
             << q_str(s, ct.worst_grid_q) << "  [" << g6(t_ct) << " s]\n";
@@ -215,12 +225,14 @@ Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay
                     {"max_spectral_radius", rho_ok ? Json(sd.rho) : Json(nullptr)},
                     {"stable", rho_ok && sd.rho < 1.0},
                     {"worst_q", q_json(s, s.to_q(sd.worst_t))}};
-  std::cout << "sampled data at " << g6(rate) << " Hz, delay " << delay << ": max spectral radius "
-            << (rho_ok ? g6(sd.rho)
-                       : std::string("not computable (the discretisation at this rate would lose more than 1e-10 "
-                                     "relative accuracy, or the loop overflowed)"))
-            << " (vertices + 9^l grid + local refinement) at " << q_str(s, s.to_q(sd.worst_t)) << " -> "
-            << (rho_ok && sd.rho < 1.0 ? "stable" : "UNSTABLE") << "  [" << g6(t_sd) << " s]\n";
+  std::cout
+      << "sampled data at " << g6(rate) << " Hz, delay " << delay << ": max spectral radius "
+      << (rho_ok ? g6(sd.rho)
+                 : std::string(
+                       "not computable (the discretisation at this rate would lose more than 1e-10 "
+                       "relative accuracy, or the loop overflowed)"))
+      << " (vertices + 9^l grid + local refinement) at " << q_str(s, s.to_q(sd.worst_t)) << " -> "
+      << (rho_ok && sd.rho < 1.0 ? "stable" : "UNSTABLE") << "  [" << g6(t_sd) << " s]\n";
   if (with_min_rate) {
     t0 = std::chrono::steady_clock::now();
     Json mr;
@@ -231,10 +243,14 @@ Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay
       std::cout << "min stable rate, delay " << dl << ": ";
       if (m.rate_hz == 0) std::cout << "none up to " << g6(m.hi_hz) << " Hz";
       else std::cout << g6(m.rate_hz) << " Hz";
-      std::cout << " (searched " << g6(m.lo_hz) << "-" << g6(m.hi_hz) << " Hz, 10 rates/decade + bisection; "
-                << (m.monotone ? "stability monotone in the rate on the scan" : "NOT monotone: stable islands below") << ")\n";
+      std::cout << " (searched " << g6(m.lo_hz) << "-" << g6(m.hi_hz)
+                << " Hz, 10 rates/decade + bisection; "
+                << (m.monotone ? "stability monotone in the rate on the scan"
+                               : "NOT monotone: stable islands below")
+                << ")\n";
     }
-    const double t_mr = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double t_mr =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::cout << "  [" << g6(t_mr) << " s]\n";
     rep["min_stable_rate_hz"] = mr;
   } else {
@@ -244,7 +260,8 @@ Json analyze(const Spec& s, const std::vector<double>& f, double rate, int delay
 }
 
 std::string range_str(double lo, double hi) {
-  return "(" + (lo == 0 ? std::string("0") : g6(lo)) + ", " + (std::isinf(hi) ? std::string("inf") : g6(hi)) + ")";
+  return "(" + (lo == 0 ? std::string("0") : g6(lo)) + ", " +
+         (std::isinf(hi) ? std::string("inf") : g6(hi)) + ")";
 }
 
 void print_intervals(const std::vector<StepInterval>& iv) {
@@ -260,10 +277,13 @@ void print_intervals(const std::vector<StepInterval>& iv) {
     if (si.components.size() > 1) {
       std::cout << "; robust set on the scan not an interval:";
       for (std::size_t i = 0; i < si.components.size(); ++i) {
-        std::cout << (i ? " u " : " ") << range_str(si.components[i].first, si.components[i].second);
+        std::cout << (i ? " u " : " ")
+                  << range_str(si.components[i].first, si.components[i].second);
       }
     }
-    if (si.certified) std::cout << "; certified [" << g6(si.cert_lo) << ", " << g6(si.cert_hi) << "] (" << si.boxes << " boxes)";
+    if (si.certified)
+      std::cout << "; certified [" << g6(si.cert_lo) << ", " << g6(si.cert_hi) << "] (" << si.boxes
+                << " boxes)";
     else std::cout << "; " << si.status;
     std::cout << "\n";
   }
@@ -298,16 +318,20 @@ constexpr const char* kExitCodes =
     "option or field; nothing is written).";
 
 int main(int argc, char** argv) {
-  CLI::App app{"imptrack-design: robust internal-model tracking design (finite-step Hurwitz invariance), "
-               "certificates, sampled-data verification, firmware header"};
+  CLI::App app{
+      "imptrack-design: robust internal-model tracking design (finite-step Hurwitz invariance), "
+      "certificates, sampled-data verification, firmware header"};
   app.require_subcommand(1);
   app.footer(kExitCodes);
   Options o;
-  auto* paper = app.add_subcommand("paper", "Reproduce Section 5: A**, the augmentation chain, eps intervals, gains");
-  auto* an = app.add_subcommand("analyze", "Certify gains in continuous time and verify them as a sampled-data loop");
-  auto* sy = app.add_subcommand("synthesize", "Finite-step intervals + derivative-free search for sampled-data gains");
-  const std::string rate_help = "sample rate in Hz (default: the spec's target.rate_hz); in (lo, " + g6(kMaxRateHz) +
-                                "] with lo the larger of " + g6(kMinRateHz) +
+  auto* paper = app.add_subcommand(
+      "paper", "Reproduce Section 5: A**, the augmentation chain, eps intervals, gains");
+  auto* an = app.add_subcommand(
+      "analyze", "Certify gains in continuous time and verify them as a sampled-data loop");
+  auto* sy = app.add_subcommand(
+      "synthesize", "Finite-step intervals + derivative-free search for sampled-data gains");
+  const std::string rate_help = "sample rate in Hz (default: the spec's target.rate_hz); in (lo, " +
+                                g6(kMaxRateHz) + "] with lo the larger of " + g6(kMinRateHz) +
                                 " Hz and the reference model's Nyquist rate (omega_max / pi)";
   for (auto* sc : {paper, an, sy}) {
     sc->add_option("--spec", o.spec, "plant spec (.toml or .json)")->capture_default_str();
@@ -315,12 +339,14 @@ int main(int argc, char** argv) {
   }
   for (auto* sc : {an, sy}) {
     sc->add_option("--rate", o.rate, rate_help);
-    sc->add_option("--delay", o.delay, "command delay in samples, 0 or 1 (default: the spec's target.delay_samples)");
+    sc->add_option("--delay", o.delay,
+                   "command delay in samples, 0 or 1 (default: the spec's target.delay_samples)");
     sc->add_option("--json", o.json, "write a JSON report");
     sc->add_option("--header", o.header, "write the firmware parameter header");
     sc->add_flag("--no-min-rate", o.no_min_rate, "skip the minimum-stable-rate search");
   }
-  an->add_option("--gains", o.gains, "F11,F12,...: n + r continuous-time gains, paper order")->required();
+  an->add_option("--gains", o.gains, "F11,F12,...: n + r continuous-time gains, paper order")
+      ->required();
   // An unknown first word is named, with the valid subcommands (CLI11 alone would say only "A
   // subcommand is required").
   if (argc >= 2 && argv[1][0] != '-') {
@@ -340,7 +366,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     // CLI11's own exit codes (105, 106, ...) are not the project's: every usage error is 2.
     std::string msg = e.what();
-    if (msg.find("subcommand is required") != std::string::npos) msg = "a subcommand is required (paper, analyze, synthesize)";
+    if (msg.find("subcommand is required") != std::string::npos)
+      msg = "a subcommand is required (paper, analyze, synthesize)";
     std::cerr << "imptrack-design: error: " << msg << " (see imptrack-design --help)\n";
     return kBadInput;
   }
@@ -350,10 +377,12 @@ int main(int argc, char** argv) {
     if (cmd) {
       check_output_path("--json", o.json);
       check_output_path("--header", o.header);
-      if (!o.json.empty() && o.json == o.header) throw BadInput("--json and --header name the same file");
+      if (!o.json.empty() && o.json == o.header)
+        throw BadInput("--json and --header name the same file");
     }
     s = load_spec(o.spec);
-    const bool rate_given = cmd && cmd->count("--rate") > 0, delay_given = cmd && cmd->count("--delay") > 0;
+    const bool rate_given = cmd && cmd->count("--rate") > 0,
+               delay_given = cmd && cmd->count("--delay") > 0;
     if (!rate_given) o.rate = s.rate_hz;
     if (!delay_given) o.delay = s.delay;
     if (const std::string why = rate_problem(s, o.rate, sy->parsed()); !why.empty()) {
@@ -380,16 +409,21 @@ int main(int argc, char** argv) {
       const Chain ch = find_chain(s);
       const auto names = gain_names(s);
       const std::size_t N = s.n() + s.r();
-      std::cout << "augmented system (eq. 9): order n + r = " << N << "; A**(q) is " << N + 1 << " x " << N + 1 << "\n";
-      std::cout << "column transform T (signed permutation) / augmentation chain, core = degree-0 column:\n";
+      std::cout << "augmented system (eq. 9): order n + r = " << N << "; A**(q) is " << N + 1
+                << " x " << N + 1 << "\n";
+      std::cout << "column transform T (signed permutation) / augmentation chain, core = degree-0 "
+                   "column:\n";
       for (std::size_t k = 0; k < N; ++k) {
-        std::cout << "  degree " << k << ": " << (ch.sign[k] > 0 ? "+" : "-") << "d p/d " << names[static_cast<std::size_t>(ch.gain[k])]
+        std::cout << "  degree " << k << ": " << (ch.sign[k] > 0 ? "+" : "-") << "d p/d "
+                  << names[static_cast<std::size_t>(ch.gain[k])]
                   << (k == 0 ? "  (core)" : "  x eps" + std::to_string(k)) << "\n";
       }
       std::cout << "  degree " << N << ": a~(q)  x eps" << N << "\n";
       std::vector<double> eps = s.paper_eps;
-      if (eps.empty()) throw SpecError("paper.eps", "missing: the paper subcommand needs the paper's eps values");
-      std::cout << "eps intervals over the whole box (eps_1..eps_{k-1} fixed at the paper's values):\n";
+      if (eps.empty())
+        throw SpecError("paper.eps", "missing: the paper subcommand needs the paper's eps values");
+      std::cout
+          << "eps intervals over the whole box (eps_1..eps_{k-1} fixed at the paper's values):\n";
       const auto iv = step_intervals(s, ch, eps);
       print_intervals(iv);
       const auto f = gains_from_eps(ch, eps);
@@ -409,7 +443,9 @@ int main(int argc, char** argv) {
       Stopwatch sw;
       Json rep = analyze(s, f, o.rate, o.delay, !o.no_min_rate);
       std::string hdr;
-      if (!o.header.empty()) hdr = make_header(s, f, o.rate, o.delay, "imptrack-design analyze --gains (" + prov_spec + ")");
+      if (!o.header.empty())
+        hdr = make_header(s, f, o.rate, o.delay,
+                          "imptrack-design analyze --gains (" + prov_spec + ")");
       std::cout << "time: total " << g6(sw.total()) << " s\n";
       write_outputs({{o.json, o.json.empty() ? "" : rep.dump(2) + "\n"}, {o.header, hdr}});
       return 0;
@@ -417,15 +453,17 @@ int main(int argc, char** argv) {
     if (sy->parsed()) {
       const SynthResult sr = synthesize(s, o.rate, o.delay);
       std::cout << sr.log;
-      std::cout << "synthesis: " << g6(sr.seconds) << " s, " << sr.evaluations << " objective evaluations ("
-                << sr.start_evaluations << " in the pole-placement sweep, " << g6(sr.start_seconds)
-                << " s); objective time: stability checks " << g6(sr.t_stability) << " s, vertex simulations "
-                << g6(sr.t_simulation) << " s\n";
+      std::cout << "synthesis: " << g6(sr.seconds) << " s, " << sr.evaluations
+                << " objective evaluations (" << sr.start_evaluations
+                << " in the pole-placement sweep, " << g6(sr.start_seconds)
+                << " s); objective time: stability checks " << g6(sr.t_stability)
+                << " s, vertex simulations " << g6(sr.t_simulation) << " s\n";
       Stopwatch sw;
       Json rep = analyze(s, sr.f, o.rate, o.delay, !o.no_min_rate);
       const double t_analysis = sw.lap();
       const Chain ch = find_chain(s);
-      std::cout << "eps intervals at the synthesized design (eps_1..eps_{k-1} fixed at its values):\n";
+      std::cout
+          << "eps intervals at the synthesized design (eps_1..eps_{k-1} fixed at its values):\n";
       const auto iv = step_intervals(s, ch, sr.eps);
       print_intervals(iv);
       const double t_steps = sw.lap();
@@ -444,48 +482,60 @@ int main(int argc, char** argv) {
         worst_u = std::max(worst_u, r.peak_u);
         worst_ise = std::max(worst_ise, r.ise);
       }
-      std::cout << "performance (linear sampled-data simulation, " << g6(s.sim_duration) << " s, all vertices): worst ISE "
-                << g6(worst_ise) << " m^2 s, worst max|e| over the last " << g6(s.tail_window) << " s " << g6(worst_e)
-                << " m, peak |u| " << g6(worst_u) << " V\n";
+      std::cout << "performance (linear sampled-data simulation, " << g6(s.sim_duration)
+                << " s, all vertices): worst ISE " << g6(worst_ise)
+                << " m^2 s, worst max|e| over the last " << g6(s.tail_window) << " s "
+                << g6(worst_e) << " m, peak |u| " << g6(worst_u) << " V\n";
       const double rho_req = std::exp(-s.min_decay_rate / o.rate);
       const double rate_m = o.rate / s.rate_margin;
       const SdResult sdm = analyze_sampled(s, sr.f, 1.0 / rate_m, o.delay, 9, true);
       const double rho_m_req = std::exp(-s.min_decay_rate / rate_m);
-      std::cout << "rate margin: at " << g6(rate_m) << " Hz, delay " << o.delay << ": max spectral radius " << g6(sdm.rho)
-                << " (required <= " << g6(rho_m_req) << ")\n";
-      const bool ok = rep["continuous"]["certified"].get<bool>() && rep["sampled"]["stable"].get<bool>() &&
-                      rep["sampled"]["max_spectral_radius"].get<double>() <= rho_req && sdm.rho <= rho_m_req && worst_u <= s.u_limit && worst_e <= s.tail_error_limit;
-      std::cout << "requirements (certified, rho <= exp(-" << g6(s.min_decay_rate) << " T) = " << g6(rho_req)
-                << ", peak |u| <= " << g6(s.u_limit) << ", tail |e| <= " << g6(s.tail_error_limit) << "): "
-                << (ok ? "met" : "NOT MET") << "\n";
+      std::cout << "rate margin: at " << g6(rate_m) << " Hz, delay " << o.delay
+                << ": max spectral radius " << g6(sdm.rho) << " (required <= " << g6(rho_m_req)
+                << ")\n";
+      const bool ok = rep["continuous"]["certified"].get<bool>() &&
+                      rep["sampled"]["stable"].get<bool>() &&
+                      rep["sampled"]["max_spectral_radius"].get<double>() <= rho_req &&
+                      sdm.rho <= rho_m_req && worst_u <= s.u_limit && worst_e <= s.tail_error_limit;
+      std::cout << "requirements (certified, rho <= exp(-" << g6(s.min_decay_rate)
+                << " T) = " << g6(rho_req) << ", peak |u| <= " << g6(s.u_limit)
+                << ", tail |e| <= " << g6(s.tail_error_limit) << "): " << (ok ? "met" : "NOT MET")
+                << "\n";
       const double t_verify = sw.lap();
-      rep["synthesis"] = {{"optimiser", "NLopt LN_NELDERMEAD on log(eps), start from a pole-placement sweep"},
-                          {"objective", sr.objective},
-                          {"evaluations", sr.evaluations},
-                          {"seconds", sr.seconds},
-                          {"rho_required", rho_req},
-                          {"rate_margin", {{"rate_hz", rate_m}, {"max_spectral_radius", sdm.rho}, {"required", rho_m_req}}},
-                          {"worst_ise", worst_ise},
-                          {"worst_tail_error", worst_e},
-                          {"peak_u", worst_u},
-                          {"requirements_met", ok},
-                          {"step_intervals", intervals_json(iv)}};
+      rep["synthesis"] = {
+          {"optimiser", "NLopt LN_NELDERMEAD on log(eps), start from a pole-placement sweep"},
+          {"objective", sr.objective},
+          {"evaluations", sr.evaluations},
+          {"seconds", sr.seconds},
+          {"rho_required", rho_req},
+          {"rate_margin",
+           {{"rate_hz", rate_m}, {"max_spectral_radius", sdm.rho}, {"required", rho_m_req}}},
+          {"worst_ise", worst_ise},
+          {"worst_tail_error", worst_e},
+          {"peak_u", worst_u},
+          {"requirements_met", ok},
+          {"step_intervals", intervals_json(iv)}};
       std::string hdr;
       if (!o.header.empty()) {
         char rate[32];
         std::snprintf(rate, sizeof rate, "%g", o.rate);
         hdr = make_header(s, sr.f, o.rate, o.delay,
-                          std::string("imptrack-design synthesize --rate ") + rate + " --delay " + std::to_string(o.delay) +
-                              " (" + prov_spec + ")");
+                          std::string("imptrack-design synthesize --rate ") + rate + " --delay " +
+                              std::to_string(o.delay) + " (" + prov_spec + ")");
       }
       const double t_header = sw.lap();
-      std::cout << "time: search " << g6(sr.seconds) << " s, analysis " << g6(t_analysis) << " s, step intervals "
-                << g6(t_steps) << " s, verification " << g6(t_verify) << " s, header " << g6(t_header) << " s, total "
-                << g6(sr.seconds + sw.total()) << " s\n";
-      rep["timing_s"] = {{"search", sr.seconds},          {"search_start", sr.start_seconds},
-                         {"objective_stability", sr.t_stability}, {"objective_simulation", sr.t_simulation},
-                         {"analysis", t_analysis},        {"step_intervals", t_steps},
-                         {"verification", t_verify},      {"header", t_header}};
+      std::cout << "time: search " << g6(sr.seconds) << " s, analysis " << g6(t_analysis)
+                << " s, step intervals " << g6(t_steps) << " s, verification " << g6(t_verify)
+                << " s, header " << g6(t_header) << " s, total " << g6(sr.seconds + sw.total())
+                << " s\n";
+      rep["timing_s"] = {{"search", sr.seconds},
+                         {"search_start", sr.start_seconds},
+                         {"objective_stability", sr.t_stability},
+                         {"objective_simulation", sr.t_simulation},
+                         {"analysis", t_analysis},
+                         {"step_intervals", t_steps},
+                         {"verification", t_verify},
+                         {"header", t_header}};
       write_outputs({{o.json, o.json.empty() ? "" : rep.dump(2) + "\n"}, {o.header, hdr}});
       return ok ? 0 : 1;
     }

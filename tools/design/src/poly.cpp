@@ -129,7 +129,8 @@ MPoly MPoly::substitute(const std::vector<double>& a, const std::vector<double>&
       auto& pw = powers[i];
       if (pw.empty()) pw.push_back(one);
       while (static_cast<int>(pw.size()) <= e[i]) {
-        pw.push_back(pw.back() * (w[i] == 0.0 ? constant(nvars_, a[i]) : affine_var(nvars_, i, a[i], w[i])));
+        pw.push_back(pw.back() *
+                     (w[i] == 0.0 ? constant(nvars_, a[i]) : affine_var(nvars_, i, a[i], w[i])));
       }
       m = m * pw[static_cast<std::size_t>(e[i])];
     }

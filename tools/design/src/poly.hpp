@@ -15,11 +15,12 @@
 
 namespace imptrack::design {
 
-using Interval = boost::numeric::interval<
-    double, boost::numeric::interval_lib::policies<
-                boost::numeric::interval_lib::save_state<
-                    boost::numeric::interval_lib::rounded_arith_std<double>>,
-                boost::numeric::interval_lib::checking_base<double>>>;
+using Interval =
+    boost::numeric::interval<double,
+                             boost::numeric::interval_lib::policies<
+                                 boost::numeric::interval_lib::save_state<
+                                     boost::numeric::interval_lib::rounded_arith_std<double>>,
+                                 boost::numeric::interval_lib::checking_base<double>>>;
 
 class MPoly {
  public:
@@ -123,7 +124,8 @@ std::vector<T> lienard_chipart(const std::vector<T>& a, const T& zero, const T& 
     return a[static_cast<std::size_t>(idx)];
   };
   for (long k = static_cast<long>(n) - 1; k >= 2; k -= 2) {
-    std::vector<std::vector<T>> h(static_cast<std::size_t>(k), std::vector<T>(static_cast<std::size_t>(k), zero));
+    std::vector<std::vector<T>> h(static_cast<std::size_t>(k),
+                                  std::vector<T>(static_cast<std::size_t>(k), zero));
     for (long i = 0; i < k; ++i) {
       for (long j = 0; j < k; ++j) h[i][j] = coef(2 * (j + 1) - (i + 1));
     }

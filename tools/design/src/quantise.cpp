@@ -33,8 +33,8 @@ std::vector<std::complex<double>> sorted_eig(const Eigen::MatrixXd& a) {
 
 // Closed loop of simulate() (design.cpp) with compensator q:
 // X = [x (n), x_w (r), x_r (r), x_c (r), u_prev (delay)]; returns the matrix and the e row.
-void full_loop(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t, double ts, int delay,
-               Eigen::MatrixXd& m, Eigen::RowVectorXd& erow) {
+void full_loop(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t, double ts,
+               int delay, Eigen::MatrixXd& m, Eigen::RowVectorXd& erow) {
   const auto n = static_cast<Index>(s.n()), r = static_cast<Index>(s.r());
   const PlantAt p = plant_at(s, t);
   const Eigen::VectorXd dvec = Eigen::Map<const Eigen::VectorXd>(s.ref_d.data(), r);
@@ -69,8 +69,8 @@ void full_loop(const Spec& s, const DiscreteCompensator& q, const std::vector<do
 // Amplitude of the tracking error in the sinusoidal steady state: the loop's stable part X_s
 // follows Pi X_exo with Pi S = A Pi + B (Sylvester, solved through its Kronecker form), so
 // e = (e_s Pi + e_exo) X_exo(t), evaluated over one period of the slowest exosystem mode.
-double steady_error_at(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t, double ts,
-                       int delay) {
+double steady_error_at(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t,
+                       double ts, int delay) {
   const auto n = static_cast<Index>(s.n()), r = static_cast<Index>(s.r());
   Eigen::MatrixXd m;
   Eigen::RowVectorXd erow;
@@ -81,11 +81,14 @@ double steady_error_at(const Spec& s, const DiscreteCompensator& q, const std::v
   const auto ne = static_cast<Index>(exo.size()), nr = static_cast<Index>(rest.size());
   Eigen::MatrixXd a(nr, nr), b(nr, ne), sx(ne, ne);
   for (Index i = 0; i < nr; ++i) {
-    for (Index j = 0; j < nr; ++j) a(i, j) = m(rest[static_cast<std::size_t>(i)], rest[static_cast<std::size_t>(j)]);
-    for (Index j = 0; j < ne; ++j) b(i, j) = m(rest[static_cast<std::size_t>(i)], exo[static_cast<std::size_t>(j)]);
+    for (Index j = 0; j < nr; ++j)
+      a(i, j) = m(rest[static_cast<std::size_t>(i)], rest[static_cast<std::size_t>(j)]);
+    for (Index j = 0; j < ne; ++j)
+      b(i, j) = m(rest[static_cast<std::size_t>(i)], exo[static_cast<std::size_t>(j)]);
   }
   for (Index i = 0; i < ne; ++i) {
-    for (Index j = 0; j < ne; ++j) sx(i, j) = m(exo[static_cast<std::size_t>(i)], exo[static_cast<std::size_t>(j)]);
+    for (Index j = 0; j < ne; ++j)
+      sx(i, j) = m(exo[static_cast<std::size_t>(i)], exo[static_cast<std::size_t>(j)]);
   }
   // (S^T kron I - I kron A) vec(Pi) = vec(B)
   Eigen::MatrixXd k = Eigen::MatrixXd::Zero(nr * ne, nr * ne);
@@ -143,7 +146,8 @@ DiscreteCompensator exact_compensator(const Spec& s, const std::vector<double>& 
   return q;
 }
 
-double sd_radius(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t, double ts, int delay) {
+double sd_radius(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t,
+                 double ts, int delay) {
   const auto n = static_cast<Index>(s.n()), r = static_cast<Index>(s.r());
   const PlantAt p = plant_at(s, t);
   const model::Discrete pd = model::zoh(p.a, p.b, ts);
@@ -163,8 +167,8 @@ double sd_radius(const Spec& s, const DiscreteCompensator& q, const std::vector<
   return eig(m).cwiseAbs().maxCoeff();
 }
 
-QuantisedAnalysis analyze_quantised(const Spec& s, const std::vector<double>& f, const DiscreteCompensator& q,
-                                    double ts, int delay) {
+QuantisedAnalysis analyze_quantised(const Spec& s, const std::vector<double>& f,
+                                    const DiscreteCompensator& q, double ts, int delay) {
   QuantisedAnalysis qa;
   const auto r = static_cast<Index>(s.r());
   const DiscreteCompensator ex = exact_compensator(s, f, ts);
@@ -174,9 +178,11 @@ QuantisedAnalysis analyze_quantised(const Spec& s, const std::vector<double>& f,
   qa.mu_q = sorted_eig(q.phi);
   double max_arg = 0;
   for (std::size_t i = 0; i < qa.mu_q.size(); ++i) {
-    qa.max_radius_error = std::max(qa.max_radius_error, std::abs(std::abs(qa.mu_q[i]) - std::abs(qa.mu_exact[i])));
+    qa.max_radius_error =
+        std::max(qa.max_radius_error, std::abs(std::abs(qa.mu_q[i]) - std::abs(qa.mu_exact[i])));
     qa.max_radius_q = std::max(qa.max_radius_q, std::abs(qa.mu_q[i]));
-    qa.max_angle_error = std::max(qa.max_angle_error, std::abs(std::arg(qa.mu_q[i]) - std::arg(qa.mu_exact[i])));
+    qa.max_angle_error =
+        std::max(qa.max_angle_error, std::abs(std::arg(qa.mu_q[i]) - std::arg(qa.mu_exact[i])));
     max_arg = std::max(max_arg, std::abs(std::arg(qa.mu_exact[i])));
   }
   qa.max_rel_freq_error = max_arg > 0 ? qa.max_angle_error / max_arg : 0.0;
@@ -205,10 +211,11 @@ QuantisedAnalysis analyze_quantised(const Spec& s, const std::vector<double>& f,
   const Eigen::MatrixXd eye = Eigen::MatrixXd::Identity(r, r);
   const Eigen::VectorXd bq = (q.phi - eye).fullPivLu().solve(aq * q.gam);
   const model::Discrete back = model::zoh(aq, bq, ts);
-  qa.reconstruction_error = std::max((back.ad - q.phi).cwiseAbs().maxCoeff() / q.phi.cwiseAbs().maxCoeff(),
-                                     (back.bd.col(0) - q.gam).cwiseAbs().maxCoeff() / q.gam.cwiseAbs().maxCoeff());
+  qa.reconstruction_error =
+      std::max((back.ad - q.phi).cwiseAbs().maxCoeff() / q.phi.cwiseAbs().maxCoeff(),
+               (back.bd.col(0) - q.gam).cwiseAbs().maxCoeff() / q.gam.cwiseAbs().maxCoeff());
   std::vector<double> coeff(static_cast<std::size_t>(r) + 1, 1.0);  // s^r + c1 s^(r-1) + ...
-  std::vector<double> num(static_cast<std::size_t>(r), 0.0);       // coefficient of s^(r-1-i)
+  std::vector<double> num(static_cast<std::size_t>(r), 0.0);        // coefficient of s^(r-1-i)
   Eigen::MatrixXd bk = eye;
   for (Index k = 1; k <= r; ++k) {
     num[static_cast<std::size_t>(k - 1)] = q.cc * bk * bq;
@@ -219,7 +226,8 @@ QuantisedAnalysis analyze_quantised(const Spec& s, const std::vector<double>& f,
   }
   qa.ref_d_q.assign(coeff.begin() + 1, coeff.end());
   qa.f_q.assign(f.size(), 0.0);
-  for (Index i = 0; i < r; ++i) qa.f_q[static_cast<std::size_t>(r - 1 - i)] = num[static_cast<std::size_t>(i)];
+  for (Index i = 0; i < r; ++i)
+    qa.f_q[static_cast<std::size_t>(r - 1 - i)] = num[static_cast<std::size_t>(i)];
   for (Index j = 0; j < q.f2.size(); ++j) qa.f_q[static_cast<std::size_t>(r + j)] = q.f2(j);
   Spec sq = s;
   sq.ref_d = qa.ref_d_q;

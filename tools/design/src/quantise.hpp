@@ -29,9 +29,9 @@ DiscreteCompensator exact_compensator(const Spec& s, const std::vector<double>& 
 struct QuantisedAnalysis {
   // Internal-model eigenvalues: mu_q of phi_q against mu = exp(lambda T) of the exact ZOH.
   std::vector<std::complex<double>> mu_exact, mu_q;
-  double max_radius_error = 0;  // max | |mu_q| - |mu| |
-  double max_radius_q = 0;      // max |mu_q| (> 1: the quantised internal model grows)
-  double max_angle_error = 0;   // rad per step, max | arg mu_q - arg mu | (matched by sign)
+  double max_radius_error = 0;    // max | |mu_q| - |mu| |
+  double max_radius_q = 0;        // max |mu_q| (> 1: the quantised internal model grows)
+  double max_angle_error = 0;     // rad per step, max | arg mu_q - arg mu | (matched by sign)
   double max_rel_freq_error = 0;  // max_angle_error / |arg mu| (largest |arg mu|)
   // Sinusoidal steady state of the linear loop (plant ZOH, delay, reference and disturbance
   // exosystems of the spec) with the quantised compensator: amplitude of e, worst over the
@@ -48,10 +48,11 @@ struct QuantisedAnalysis {
   double sd_direct_rho = 0;  // the same at sd.worst_t, built directly from phi_q and gam_q
 };
 
-QuantisedAnalysis analyze_quantised(const Spec& s, const std::vector<double>& f, const DiscreteCompensator& q,
-                                    double ts, int delay);
+QuantisedAnalysis analyze_quantised(const Spec& s, const std::vector<double>& f,
+                                    const DiscreteCompensator& q, double ts, int delay);
 
 // Spectral radius of the sampled-data loop with compensator q at normalised t.
-double sd_radius(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t, double ts, int delay);
+double sd_radius(const Spec& s, const DiscreteCompensator& q, const std::vector<double>& t,
+                 double ts, int delay);
 
 }  // namespace imptrack::design

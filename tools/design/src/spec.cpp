@@ -1,14 +1,14 @@
 #include "spec.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <algorithm>
-#include <cstdio>
-#include <type_traits>
 #include <map>
 #include <sstream>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 #include <toml++/toml.h>
@@ -46,7 +46,8 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
     for (std::size_t j = 1; j <= m; ++j) {
       const std::size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
       d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
-      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
     }
   }
   return d[n][m];
@@ -99,7 +100,8 @@ class ExprParser {
     for (char& ch : shown) {
       if (!std::isprint(static_cast<unsigned char>(ch))) ch = '?';
     }
-    throw SpecError(field_, "in expression \"" + shown + "\" at column " + std::to_string(pos_ + 1) + ": " + m);
+    throw SpecError(
+        field_, "in expression \"" + shown + "\" at column " + std::to_string(pos_ + 1) + ": " + m);
   }
   void skip() {
     while (pos_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[pos_]))) ++pos_;
@@ -114,7 +116,8 @@ class ExprParser {
   }
   MPoly times(const MPoly& a, const MPoly& b) const {
     if (degree(a) + degree(b) > kMaxEntryDegree) {
-      fail("polynomial degree above " + std::to_string(kMaxEntryDegree) + " (the tool's limit for an entry)");
+      fail("polynomial degree above " + std::to_string(kMaxEntryDegree) +
+           " (the tool's limit for an entry)");
     }
     return a * b;
   }
@@ -165,7 +168,8 @@ class ExprParser {
       if (start == pos_) fail("exponent must be a non-negative integer literal");
       if (k > 16) fail("exponent above 16");
       if (degree(base) * k > kMaxEntryDegree) {
-        fail("polynomial degree above " + std::to_string(kMaxEntryDegree) + " (the tool's limit for an entry)");
+        fail("polynomial degree above " + std::to_string(kMaxEntryDegree) +
+             " (the tool's limit for an entry)");
       }
       MPoly r = MPoly::constant(nvars_, 1.0);
       for (int i = 0; i < k; ++i) r = r * base;
@@ -178,7 +182,8 @@ class ExprParser {
     if (pos_ >= s_.size()) fail("unexpected end");
     char ch = s_[pos_];
     if (ch == '(') {
-      if (++depth_ > kMaxNesting) fail("parentheses nested deeper than " + std::to_string(kMaxNesting));
+      if (++depth_ > kMaxNesting)
+        fail("parentheses nested deeper than " + std::to_string(kMaxNesting));
       ++pos_;
       MPoly v = sum();
       if (!eat(')')) fail("missing ')'");
@@ -220,7 +225,8 @@ class ExprParser {
 using Json = nlohmann::json;
 
 Json toml_to_json(const toml::node& n, const std::string& field, int depth = 0) {
-  if (depth > kMaxNesting) throw SpecError(field, "tables or arrays nested deeper than " + std::to_string(kMaxNesting));
+  if (depth > kMaxNesting)
+    throw SpecError(field, "tables or arrays nested deeper than " + std::to_string(kMaxNesting));
   if (auto t = n.as_table()) {
     Json j = Json::object();
     for (auto&& [k, v] : *t) {
@@ -232,7 +238,8 @@ Json toml_to_json(const toml::node& n, const std::string& field, int depth = 0) 
   if (auto a = n.as_array()) {
     Json j = Json::array();
     std::size_t i = 0;
-    for (auto&& v : *a) j.push_back(toml_to_json(v, field + "[" + std::to_string(i++) + "]", depth + 1));
+    for (auto&& v : *a)
+      j.push_back(toml_to_json(v, field + "[" + std::to_string(i++) + "]", depth + 1));
     return j;
   }
   if (auto v = n.as_floating_point()) return Json(v->get());
@@ -247,7 +254,8 @@ std::string join(const std::string& a, const std::string& b) { return a.empty() 
 // Every table of the spec has a fixed set of keys: anything else is a typo or a misplaced key,
 // and ignoring it would silently keep the default (a misspelt `u_limit` left the header at
 // +-10 V). The message names the key, the closest allowed one and the full list.
-void check_keys(const Json& obj, const std::string& field, std::initializer_list<const char*> allowed) {
+void check_keys(const Json& obj, const std::string& field,
+                std::initializer_list<const char*> allowed) {
   for (auto it = obj.begin(); it != obj.end(); ++it) {
     const std::string& key = it.key();
     bool ok = false;
@@ -260,8 +268,10 @@ void check_keys(const Json& obj, const std::string& field, std::initializer_list
       if (!std::isprint(static_cast<unsigned char>(ch))) ch = '?';
     }
     std::vector<std::string> names(allowed.begin(), allowed.end());
-    throw SpecError(join(field, shown), "unknown key" + suggestion(key, names) + "; allowed in " +
-                                            (field.empty() ? std::string("the top level") : "'" + field + "'") + ": " + list);
+    throw SpecError(join(field, shown),
+                    "unknown key" + suggestion(key, names) + "; allowed in " +
+                        (field.empty() ? std::string("the top level") : "'" + field + "'") + ": " +
+                        list);
   }
 }
 
@@ -272,7 +282,8 @@ const Json& table(const Json& j, const std::string& field) {
 }
 
 const Json& need(const Json& j, const std::string& key, const std::string& field) {
-  if (!j.is_object() || !j.contains(key)) throw SpecError(field.empty() ? key : field + "." + key, "missing");
+  if (!j.is_object() || !j.contains(key))
+    throw SpecError(field.empty() ? key : field + "." + key, "missing");
   return j.at(key);
 }
 
@@ -283,16 +294,19 @@ double number(const Json& j, const std::string& field) {
   return v;
 }
 
-double number_or(const Json& parent, const std::string& key, const std::string& field, double dflt) {
+double number_or(const Json& parent, const std::string& key, const std::string& field,
+                 double dflt) {
   if (!parent.is_object() || !parent.contains(key)) return dflt;
   return number(parent.at(key), join(field, key));
 }
 
 std::vector<double> numbers(const Json& j, const std::string& field, std::size_t max_size) {
   if (!j.is_array()) throw SpecError(field, "must be an array of numbers");
-  if (j.size() > max_size) throw SpecError(field, "more than " + std::to_string(max_size) + " entries");
+  if (j.size() > max_size)
+    throw SpecError(field, "more than " + std::to_string(max_size) + " entries");
   std::vector<double> v;
-  for (std::size_t i = 0; i < j.size(); ++i) v.push_back(number(j[i], field + "[" + std::to_string(i) + "]"));
+  for (std::size_t i = 0; i < j.size(); ++i)
+    v.push_back(number(j[i], field + "[" + std::to_string(i) + "]"));
   return v;
 }
 
@@ -326,13 +340,16 @@ Spec from_tree(const Json& root, const std::string& source) {
   Spec s;
   s.source = source;
   table(root, "(file)");
-  check_keys(root, "", {"name", "plant", "uncertain", "reference", "disturbance", "target", "synthesis",
-                        "fixed_point", "paper"});
+  check_keys(root, "",
+             {"name", "plant", "uncertain", "reference", "disturbance", "target", "synthesis",
+              "fixed_point", "paper"});
   if (root.contains("name")) {
     const Json& nm = root["name"];
     if (!nm.is_string() || !is_identifier(nm.get<std::string>())) {
-      throw SpecError("name", "must be a name of letters, digits and '_' (up to 64, not starting with a digit): "
-                              "it names the generated header's namespace");
+      throw SpecError(
+          "name",
+          "must be a name of letters, digits and '_' (up to 64, not starting with a digit): "
+          "it names the generated header's namespace");
     }
     s.name = nm.get<std::string>();
   } else {
@@ -344,7 +361,8 @@ Spec from_tree(const Json& root, const std::string& source) {
   if (!unc.is_array()) throw SpecError("uncertain", "must be an array of tables ([[uncertain]])");
   if (unc.empty()) throw SpecError("uncertain", "the uncertainty box is empty (no parameters)");
   if (unc.size() > kMaxParams) {
-    throw SpecError("uncertain", std::to_string(unc.size()) + " parameters: the tool handles at most " +
+    throw SpecError("uncertain", std::to_string(unc.size()) +
+                                     " parameters: the tool handles at most " +
                                      std::to_string(kMaxParams) + " (its grids have 9^l points)");
   }
   for (std::size_t i = 0; i < unc.size(); ++i) {
@@ -354,7 +372,9 @@ Spec from_tree(const Json& root, const std::string& source) {
     Param p;
     const Json& nm = need(u, "name", f);
     if (!nm.is_string() || !is_identifier(nm.get<std::string>())) {
-      throw SpecError(f + ".name", "must be a name of letters, digits and '_' (up to 64, not starting with a digit)");
+      throw SpecError(
+          f + ".name",
+          "must be a name of letters, digits and '_' (up to 64, not starting with a digit)");
     }
     p.name = nm.get<std::string>();
     p.lo = number(need(u, "min", f), f + ".min");
@@ -377,8 +397,10 @@ Spec from_tree(const Json& root, const std::string& source) {
     const Json& cs = table(plant["constants"], "plant.constants");
     for (auto it = cs.begin(); it != cs.end(); ++it) {
       if (!is_identifier(it.key())) {
-        throw SpecError("plant.constants", "'" + it.key().substr(0, 64) + "' is not a name usable in expressions "
-                                           "(letters, digits and '_', not starting with a digit)");
+        throw SpecError("plant.constants",
+                        "'" + it.key().substr(0, 64) +
+                            "' is not a name usable in expressions "
+                            "(letters, digits and '_', not starting with a digit)");
       }
       MPoly v = entry(it.value(), "plant.constants." + it.key(), {}, l);
       names[it.key()] = v;
@@ -386,17 +408,22 @@ Spec from_tree(const Json& root, const std::string& source) {
   }
   for (std::size_t i = 0; i < l; ++i) {
     const auto& p = s.params[i];
-    if (names.count(p.name)) throw SpecError("uncertain[" + std::to_string(i) + "].name", "clashes with a constant");
+    if (names.count(p.name))
+      throw SpecError("uncertain[" + std::to_string(i) + "].name", "clashes with a constant");
     names[p.name] = MPoly::affine_var(l, i, p.lo, p.hi - p.lo);
   }
   const Json& st = need(plant, "states", "plant");
-  if (!st.is_array() || st.empty()) throw SpecError("plant.states", "must be a non-empty array of names");
+  if (!st.is_array() || st.empty())
+    throw SpecError("plant.states", "must be a non-empty array of names");
   if (st.size() > kMaxStates) {
-    throw SpecError("plant.states", std::to_string(st.size()) + " states: the tool handles at most " + std::to_string(kMaxStates));
+    throw SpecError("plant.states", std::to_string(st.size()) +
+                                        " states: the tool handles at most " +
+                                        std::to_string(kMaxStates));
   }
   for (std::size_t i = 0; i < st.size(); ++i) {
     const std::string f = "plant.states[" + std::to_string(i) + "]";
-    if (!st[i].is_string() || st[i].get<std::string>().empty()) throw SpecError(f, "must be a non-empty string");
+    if (!st[i].is_string() || st[i].get<std::string>().empty())
+      throw SpecError(f, "must be a non-empty string");
     const std::string x = st[i].get<std::string>();
     for (const auto& y : s.states) {
       if (x == y) throw SpecError(f, "duplicate state '" + x + "'");
@@ -405,20 +432,25 @@ Spec from_tree(const Json& root, const std::string& source) {
   }
   const std::size_t n = s.states.size();
   const Json& ja = need(plant, "A", "plant");
-  if (!ja.is_array() || ja.size() != n) throw SpecError("plant.A", "must have " + std::to_string(n) + " rows (one per state)");
+  if (!ja.is_array() || ja.size() != n)
+    throw SpecError("plant.A", "must have " + std::to_string(n) + " rows (one per state)");
   for (std::size_t i = 0; i < n; ++i) {
     const std::string fr = "plant.A[" + std::to_string(i) + "]";
-    if (!ja[i].is_array() || ja[i].size() != n) throw SpecError(fr, "must have " + std::to_string(n) + " entries");
+    if (!ja[i].is_array() || ja[i].size() != n)
+      throw SpecError(fr, "must have " + std::to_string(n) + " entries");
     std::vector<MPoly> row;
-    for (std::size_t j = 0; j < n; ++j) row.push_back(entry(ja[i][j], fr + "[" + std::to_string(j) + "]", names, l));
+    for (std::size_t j = 0; j < n; ++j)
+      row.push_back(entry(ja[i][j], fr + "[" + std::to_string(j) + "]", names, l));
     s.a.push_back(row);
   }
   auto vec = [&](const char* key) {
     const std::string f = std::string("plant.") + key;
     const Json& jv = need(plant, key, "plant");
-    if (!jv.is_array() || jv.size() != n) throw SpecError(f, "must have " + std::to_string(n) + " entries");
+    if (!jv.is_array() || jv.size() != n)
+      throw SpecError(f, "must have " + std::to_string(n) + " entries");
     std::vector<MPoly> v;
-    for (std::size_t j = 0; j < n; ++j) v.push_back(entry(jv[j], f + "[" + std::to_string(j) + "]", names, l));
+    for (std::size_t j = 0; j < n; ++j)
+      v.push_back(entry(jv[j], f + "[" + std::to_string(j) + "]", names, l));
     return v;
   };
   s.b = vec("b");
@@ -428,16 +460,20 @@ Spec from_tree(const Json& root, const std::string& source) {
   const Json& ref = table(need(root, "reference", ""), "reference");
   check_keys(ref, "reference", {"d", "x0"});
   s.ref_d = numbers(need(ref, "d", "reference"), "reference.d", kMaxRefOrder);
-  if (s.ref_d.empty()) throw SpecError("reference.d", "r = 0: the reference model needs r >= 1 coefficients");
+  if (s.ref_d.empty())
+    throw SpecError("reference.d", "r = 0: the reference model needs r >= 1 coefficients");
   const std::size_t r = s.ref_d.size();
-  s.ref_x0 = ref.contains("x0") ? numbers(ref["x0"], "reference.x0", kMaxRefOrder) : std::vector<double>(r, 0.0);
-  if (s.ref_x0.size() != r) throw SpecError("reference.x0", "must have r = " + std::to_string(r) + " entries");
+  s.ref_x0 = ref.contains("x0") ? numbers(ref["x0"], "reference.x0", kMaxRefOrder)
+                                : std::vector<double>(r, 0.0);
+  if (s.ref_x0.size() != r)
+    throw SpecError("reference.x0", "must have r = " + std::to_string(r) + " entries");
   s.dist_x0 = std::vector<double>(r, 0.0);
   if (root.contains("disturbance")) {
     const Json& dj = table(root["disturbance"], "disturbance");
     check_keys(dj, "disturbance", {"x0"});
     if (dj.contains("x0")) s.dist_x0 = numbers(dj["x0"], "disturbance.x0", kMaxRefOrder);
-    if (s.dist_x0.size() != r) throw SpecError("disturbance.x0", "must have r = " + std::to_string(r) + " entries");
+    if (s.dist_x0.size() != r)
+      throw SpecError("disturbance.x0", "must have r = " + std::to_string(r) + " entries");
   }
 
   if (root.contains("target")) {
@@ -452,29 +488,37 @@ Spec from_tree(const Json& root, const std::string& source) {
   }
   if (root.contains("synthesis")) {
     const Json& y = table(root["synthesis"], "synthesis");
-    check_keys(y, "synthesis", {"min_decay_rate", "rate_margin", "duration_s", "tail_window_s", "tail_error_limit"});
+    check_keys(
+        y, "synthesis",
+        {"min_decay_rate", "rate_margin", "duration_s", "tail_window_s", "tail_error_limit"});
     s.min_decay_rate = number_or(y, "min_decay_rate", "synthesis", s.min_decay_rate);
     s.sim_duration = number_or(y, "duration_s", "synthesis", s.sim_duration);
     s.rate_margin = number_or(y, "rate_margin", "synthesis", s.rate_margin);
-    if (!(s.rate_margin >= 1.0 && s.rate_margin <= 100.0)) throw SpecError("synthesis.rate_margin", "must be in [1, 100]");
+    if (!(s.rate_margin >= 1.0 && s.rate_margin <= 100.0))
+      throw SpecError("synthesis.rate_margin", "must be in [1, 100]");
     s.tail_window = number_or(y, "tail_window_s", "synthesis", s.tail_window);
     s.tail_error_limit = number_or(y, "tail_error_limit", "synthesis", s.tail_error_limit);
     if (!(s.tail_error_limit > 0)) throw SpecError("synthesis.tail_error_limit", "must be > 0");
     if (!(s.min_decay_rate >= 0)) throw SpecError("synthesis.min_decay_rate", "must be >= 0");
-    if (!(s.sim_duration > s.tail_window) || !(s.tail_window > 0)) throw SpecError("synthesis.duration_s", "must exceed tail_window_s > 0");
+    if (!(s.sim_duration > s.tail_window) || !(s.tail_window > 0))
+      throw SpecError("synthesis.duration_s", "must exceed tail_window_s > 0");
   }
   // The spec's rate must be meaningful for an analysis; what a synthesis needs beyond that
   // (rate / rate_margin, the simulation length) is checked for the rate it actually uses.
-  if (const std::string why = rate_problem(s, s.rate_hz, false); !why.empty()) throw SpecError("target.rate_hz", why);
+  if (const std::string why = rate_problem(s, s.rate_hz, false); !why.empty())
+    throw SpecError("target.rate_hz", why);
   s.state_range.assign(n, 1.0);
   s.output_range = 1.0;
   if (root.contains("fixed_point")) {
     const Json& fp = table(root["fixed_point"], "fixed_point");
     check_keys(fp, "fixed_point", {"state_range", "output_range"});
-    if (fp.contains("state_range")) s.state_range = numbers(fp["state_range"], "fixed_point.state_range", kMaxStates);
-    if (s.state_range.size() != n) throw SpecError("fixed_point.state_range", "must have n = " + std::to_string(n) + " entries");
+    if (fp.contains("state_range"))
+      s.state_range = numbers(fp["state_range"], "fixed_point.state_range", kMaxStates);
+    if (s.state_range.size() != n)
+      throw SpecError("fixed_point.state_range", "must have n = " + std::to_string(n) + " entries");
     for (std::size_t j = 0; j < n; ++j) {
-      if (!(s.state_range[j] > 0)) throw SpecError("fixed_point.state_range[" + std::to_string(j) + "]", "must be > 0");
+      if (!(s.state_range[j] > 0))
+        throw SpecError("fixed_point.state_range[" + std::to_string(j) + "]", "must be > 0");
     }
     s.output_range = number_or(fp, "output_range", "fixed_point", s.output_range);
     if (!(s.output_range > 0)) throw SpecError("fixed_point.output_range", "must be > 0");
@@ -484,9 +528,11 @@ Spec from_tree(const Json& root, const std::string& source) {
     check_keys(pp, "paper", {"eps"});
     if (pp.contains("eps")) {
       s.paper_eps = numbers(pp["eps"], "paper.eps", kMaxStates + kMaxRefOrder);
-      if (s.paper_eps.size() != n + r) throw SpecError("paper.eps", "must have n + r = " + std::to_string(n + r) + " entries");
+      if (s.paper_eps.size() != n + r)
+        throw SpecError("paper.eps", "must have n + r = " + std::to_string(n + r) + " entries");
       for (std::size_t i = 0; i < s.paper_eps.size(); ++i) {
-        if (!(s.paper_eps[i] > 0)) throw SpecError("paper.eps[" + std::to_string(i) + "]", "must be > 0");
+        if (!(s.paper_eps[i] > 0))
+          throw SpecError("paper.eps[" + std::to_string(i) + "]", "must be > 0");
       }
     }
   }
@@ -524,7 +570,8 @@ Spec parse_spec_toml(const std::string& text, const std::string& source) {
   std::size_t line = 1, col = 1;
   for (const char ch : text) {
     if (static_cast<unsigned char>(ch) >= 0x80) {
-      throw SpecError("(file)", "non-ASCII character at line " + std::to_string(line) + ", column " + std::to_string(col) +
+      throw SpecError("(file)", "non-ASCII character at line " + std::to_string(line) +
+                                    ", column " + std::to_string(col) +
                                     " (a TOML spec must be ASCII, comments included)");
     }
     if (ch == '\n') {
@@ -559,11 +606,15 @@ Spec parse_spec_json(const std::string& text, const std::string& source) {
 Spec load_spec(const std::string& path) {
   std::error_code ec;
   const auto st = std::filesystem::status(path, ec);
-  if (ec || !std::filesystem::exists(st)) throw SpecError("(file)", "cannot open '" + path + "': no such file");
-  if (std::filesystem::is_directory(st)) throw SpecError("(file)", "'" + path + "' is a directory, not a spec file");
-  if (!std::filesystem::is_regular_file(st)) throw SpecError("(file)", "'" + path + "' is not a regular file");
+  if (ec || !std::filesystem::exists(st))
+    throw SpecError("(file)", "cannot open '" + path + "': no such file");
+  if (std::filesystem::is_directory(st))
+    throw SpecError("(file)", "'" + path + "' is a directory, not a spec file");
+  if (!std::filesystem::is_regular_file(st))
+    throw SpecError("(file)", "'" + path + "' is not a regular file");
   if (std::filesystem::file_size(path, ec) > kMaxSpecBytes) {
-    throw SpecError("(file)", "'" + path + "' is larger than " + std::to_string(kMaxSpecBytes / 1024) + " KiB");
+    throw SpecError(
+        "(file)", "'" + path + "' is larger than " + std::to_string(kMaxSpecBytes / 1024) + " KiB");
   }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw SpecError("(file)", "cannot open '" + path + "'");
@@ -571,8 +622,10 @@ Spec load_spec(const std::string& path) {
   ss << in.rdbuf();
   if (in.bad()) throw SpecError("(file)", "cannot read '" + path + "'");
   const std::string text = ss.str();
-  if (text.find_first_not_of(" \t\r\n") == std::string::npos) throw SpecError("(file)", "'" + path + "' is empty");
-  if (path.size() >= 5 && path.substr(path.size() - 5) == ".json") return parse_spec_json(text, path);
+  if (text.find_first_not_of(" \t\r\n") == std::string::npos)
+    throw SpecError("(file)", "'" + path + "' is empty");
+  if (path.size() >= 5 && path.substr(path.size() - 5) == ".json")
+    return parse_spec_json(text, path);
   return parse_spec_toml(text, path);
 }
 
@@ -580,7 +633,8 @@ RateRange rate_range(const Spec& s) {
   RateRange rr;
   rr.hi = kMaxRateHz;
   rr.lo = kMinRateHz;
-  rr.why_lo = "the tool's lower limit";  // the discretisation also refuses rates where it is inaccurate
+  rr.why_lo =
+      "the tool's lower limit";  // the discretisation also refuses rates where it is inaccurate
   // Nyquist for the reference model: a sample rate at or below omega_max / pi aliases the
   // reference (the sampled internal model sees a lower frequency; at omega T = k pi it loses the
   // mode altogether), so "tracking" at such a rate has no meaning.
@@ -603,16 +657,19 @@ RateRange rate_range(const Spec& s) {
 std::string rate_problem(const Spec& s, double rate_hz, bool synthesis) {
   const RateRange rr = rate_range(s);
   if (!std::isfinite(rate_hz) || !(rate_hz > rr.lo) || !(rate_hz <= rr.hi)) {
-    return "must be a finite rate in (" + fmt_g(rr.lo) + ", " + fmt_g(rr.hi) + "] Hz (lower end: " + rr.why_lo + ")";
+    return "must be a finite rate in (" + fmt_g(rr.lo) + ", " + fmt_g(rr.hi) +
+           "] Hz (lower end: " + rr.why_lo + ")";
   }
   if (!synthesis) return "";
   if (!(rate_hz / s.rate_margin > rr.lo)) {
-    return "the synthesis also checks rate / synthesis.rate_margin = " + fmt_g(rate_hz) + " / " + fmt_g(s.rate_margin) +
-           " = " + fmt_g(rate_hz / s.rate_margin) + " Hz, which is not above " + fmt_g(rr.lo) + " Hz (" + rr.why_lo + ")";
+    return "the synthesis also checks rate / synthesis.rate_margin = " + fmt_g(rate_hz) + " / " +
+           fmt_g(s.rate_margin) + " = " + fmt_g(rate_hz / s.rate_margin) +
+           " Hz, which is not above " + fmt_g(rr.lo) + " Hz (" + rr.why_lo + ")";
   }
   if (s.sim_duration * rate_hz > kMaxSimSteps) {
-    return "the synthesis simulates synthesis.duration_s = " + fmt_g(s.sim_duration) + " s at " + fmt_g(rate_hz) +
-           " Hz = " + fmt_g(s.sim_duration * rate_hz) + " steps per vertex and evaluation; at most " + fmt_g(kMaxSimSteps);
+    return "the synthesis simulates synthesis.duration_s = " + fmt_g(s.sim_duration) + " s at " +
+           fmt_g(rate_hz) + " Hz = " + fmt_g(s.sim_duration * rate_hz) +
+           " steps per vertex and evaluation; at most " + fmt_g(kMaxSimSteps);
   }
   return "";
 }

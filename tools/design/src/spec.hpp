@@ -15,24 +15,25 @@ namespace imptrack::design {
 // The tool's limits on a spec: beyond them an input is refused (exit 2) rather than left to
 // exhaust the stack, the memory or the time. They are far above the hydraulic case (n = 3,
 // r = 2, l = 3, entries of degree 3 at most).
-inline constexpr int kMaxNesting = 64;              // parentheses in an expression, TOML nesting
-inline constexpr int kMaxEntryDegree = 8;           // total degree of a plant entry in q
-inline constexpr std::size_t kMaxStates = 10;       // n
-inline constexpr std::size_t kMaxRefOrder = 6;      // r
-inline constexpr std::size_t kMaxParams = 6;        // l (the analysis grids have 9^l points)
+inline constexpr int kMaxNesting = 64;          // parentheses in an expression, TOML nesting
+inline constexpr int kMaxEntryDegree = 8;       // total degree of a plant entry in q
+inline constexpr std::size_t kMaxStates = 10;   // n
+inline constexpr std::size_t kMaxRefOrder = 6;  // r
+inline constexpr std::size_t kMaxParams = 6;    // l (the analysis grids have 9^l points)
 inline constexpr std::size_t kMaxSpecBytes = 1 << 20;
 // Sample rates: the lower end is the larger of kMinRateHz and the reference model's Nyquist
 // rate (rate_range); at kMaxRateHz a decay of 0.3 1/s is 3e-7 from the unit circle per sample.
 inline constexpr double kMinRateHz = 1e-3;
 inline constexpr double kMaxRateHz = 1e6;
-inline constexpr double kMaxSimSteps = 2e6;         // synthesis: duration_s x rate per vertex simulation
+inline constexpr double kMaxSimSteps = 2e6;  // synthesis: duration_s x rate per vertex simulation
 
 // A spec problem: `field` names the offending entry (e.g. "plant.A[2][1]"). The message is one
 // line: control characters (from the input or a parser's description) become spaces.
 class SpecError : public std::runtime_error {
  public:
   SpecError(std::string field, const std::string& msg)
-      : std::runtime_error(one_line("spec field '" + field + "': " + msg)), field_(std::move(field)) {}
+      : std::runtime_error(one_line("spec field '" + field + "': " + msg)),
+        field_(std::move(field)) {}
   [[nodiscard]] const std::string& field() const { return field_; }
 
  private:
@@ -52,9 +53,9 @@ struct Param {
 
 struct Spec {
   std::string name;
-  std::string source;                 // file path
-  std::vector<std::string> states;    // n names
-  std::vector<Param> params;          // the box Q
+  std::string source;               // file path
+  std::vector<std::string> states;  // n names
+  std::vector<Param> params;        // the box Q
   // Entries as polynomials in the normalised parameters t in [0,1]^l.
   std::vector<std::vector<MPoly>> a;  // n x n
   std::vector<MPoly> b, c, d;         // n each

@@ -12,8 +12,8 @@
 
 #include "design.hpp"
 #include "imptrack/arith_short.hpp"
-#include "quantise.hpp"
 #include "imptrack/model/linear.hpp"
+#include "quantise.hpp"
 
 namespace imptrack::design {
 
@@ -47,14 +47,17 @@ struct Objective {
       }
     } acc{t_stability, t_simulation, t0};
     double worst_ct = -std::numeric_limits<double>::infinity();
-    for (const auto& t : verts) worst_ct = std::max(worst_ct, max_real_part(ct_closed_loop(s, f, t)));
+    for (const auto& t : verts)
+      worst_ct = std::max(worst_ct, max_real_part(ct_closed_loop(s, f, t)));
     if (!(worst_ct < 0)) return 1e6 + std::min(1e3, worst_ct);
     double rho = 0;
-    for (const auto& t : grid3) rho = std::max(rho, spectral_radius(sd_closed_loop(s, f, t, ts, delay)));
+    for (const auto& t : grid3)
+      rho = std::max(rho, spectral_radius(sd_closed_loop(s, f, t, ts, delay)));
     if (!(rho < 1.0)) return 1e5 + std::min(1e3, rho);
     // rate margin: the loop must also be stable (with the decay margin) at rate / rate_margin
     double rho_m = 0;
-    for (const auto& t : grid3) rho_m = std::max(rho_m, spectral_radius(sd_closed_loop(s, f, t, ts * s.rate_margin, delay)));
+    for (const auto& t : grid3)
+      rho_m = std::max(rho_m, spectral_radius(sd_closed_loop(s, f, t, ts * s.rate_margin, delay)));
     const double rho_m_req = std::exp(-s.min_decay_rate * ts * s.rate_margin);
     if (!(rho_m < 1.0)) return 1e4 + std::min(1e3, rho_m);
     acc.t1 = Clock::now();
@@ -78,8 +81,8 @@ struct Objective {
 };
 
 // Gains placing the closed-loop poles at the nominal q (the polynomial is affine in f).
-bool place(const Spec& s, const std::vector<Poly>& cols, const std::vector<std::complex<double>>& poles,
-           std::vector<double>& f) {
+bool place(const Spec& s, const std::vector<Poly>& cols,
+           const std::vector<std::complex<double>>& poles, std::vector<double>& f) {
   const auto tn = s.nominal_t();
   const std::size_t N = s.n() + s.r();
   Eigen::VectorXcd c = Eigen::VectorXcd::Zero(static_cast<Eigen::Index>(N + 1));
@@ -95,8 +98,11 @@ bool place(const Spec& s, const std::vector<Poly>& cols, const std::vector<std::
   Eigen::MatrixXd g(N, N);
   Eigen::VectorXd rhs(N);
   for (std::size_t i = 0; i < N; ++i) {
-    rhs(static_cast<Eigen::Index>(i)) = c(static_cast<Eigen::Index>(i + 1)).real() - cols[0][i + 1].eval_mid(tn);
-    for (std::size_t j = 0; j < N; ++j) g(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = cols[j + 1][i + 1].eval_mid(tn);
+    rhs(static_cast<Eigen::Index>(i)) =
+        c(static_cast<Eigen::Index>(i + 1)).real() - cols[0][i + 1].eval_mid(tn);
+    for (std::size_t j = 0; j < N; ++j)
+      g(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) =
+          cols[j + 1][i + 1].eval_mid(tn);
   }
   for (Eigen::Index i = 0; i < g.rows(); ++i) {
     const double sc = g.row(i).cwiseAbs().maxCoeff();
@@ -156,15 +162,18 @@ SynthResult synthesize(const Spec& s, double rate_hz, int delay) {
           poles.emplace_back(-mag, 0.0);
         } else {
           const double z = std::max(zeta, -p.real() / mag);
-          poles.emplace_back(-z * mag, (p.imag() > 0 ? 1 : -1) * mag * std::sqrt(std::max(0.0, 1 - z * z)));
+          poles.emplace_back(-z * mag,
+                             (p.imag() > 0 ? 1 : -1) * mag * std::sqrt(std::max(0.0, 1 - z * z)));
         }
       }
-      for (std::size_t i = 0; i < s.r(); ++i) poles.emplace_back(-lambda * (1.0 + 0.25 * static_cast<double>(i)), 0.0);
+      for (std::size_t i = 0; i < s.r(); ++i)
+        poles.emplace_back(-lambda * (1.0 + 0.25 * static_cast<double>(i)), 0.0);
       std::vector<double> f;
       if (!place(s, cols, poles, f)) continue;
       // the chain's sign pattern must hold (eps > 0)
       const auto e = eps_from_gains(ch, f);
-      if (!std::all_of(e.begin(), e.end(), [](double v) { return v > 0 && std::isfinite(v); })) continue;
+      if (!std::all_of(e.begin(), e.end(), [](double v) { return v > 0 && std::isfinite(v); }))
+        continue;
       const double j = obj(f);
       if (j < best_j) {
         best_j = j;
@@ -172,7 +181,8 @@ SynthResult synthesize(const Spec& s, double rate_hz, int delay) {
       }
     }
   }
-  if (best_f.empty()) throw std::runtime_error("synthesize: no admissible starting point from pole placement");
+  if (best_f.empty())
+    throw std::runtime_error("synthesize: no admissible starting point from pole placement");
   res.start_evaluations = obj.evals;
   res.start_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   log << "start (pole placement sweep): J = " << best_j << "\n";
@@ -221,7 +231,8 @@ SynthResult synthesize(const Spec& s, double rate_hz, int delay) {
   res.evaluations = obj.evals;
   res.t_stability = obj.t_stability;
   res.t_simulation = obj.t_simulation;
-  log << "Nelder-Mead: J = " << res.objective << " after " << obj.evals << " objective evaluations\n";
+  log << "Nelder-Mead: J = " << res.objective << " after " << obj.evals
+      << " objective evaluations\n";
   res.log = log.str();
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
@@ -271,7 +282,8 @@ std::string header_namespace(const Spec& s, double rate_hz) {
     return id;
   };
   char buf[64];
-  if (rate_hz >= 1000.0 && std::fmod(rate_hz, 1000.0) == 0.0) std::snprintf(buf, sizeof buf, "%gkhz", rate_hz / 1000.0);
+  if (rate_hz >= 1000.0 && std::fmod(rate_hz, 1000.0) == 0.0)
+    std::snprintf(buf, sizeof buf, "%gkhz", rate_hz / 1000.0);
   else std::snprintf(buf, sizeof buf, "%ghz", rate_hz);
   std::string name = ident(s.name);
   if (name.empty() || std::isdigit(static_cast<unsigned char>(name[0]))) name = "spec_" + name;
@@ -298,10 +310,13 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   // Scales (powers of two) are chosen so that every scaled coefficient is at most 1 in magnitude
   // where a choice exists (then Q30 coefficients resolve the near-identity internal model best);
   // the value format then follows from the assumed signal ranges and the dot-product bounds.
-  auto pow2_floor = [](double v) { return std::ldexp(1.0, static_cast<int>(std::floor(std::log2(v)))); };
+  auto pow2_floor = [](double v) {
+    return std::ldexp(1.0, static_cast<int>(std::floor(std::log2(v))));
+  };
   const double su = pow2_ceil(s.u_limit);
   std::vector<double> sx(n), sc(r, 0.0);
-  for (std::size_t j = 0; j < n; ++j) sx[j] = f2[j] != 0 ? pow2_floor(su / std::abs(f2[j])) : pow2_ceil(s.state_range[j]);
+  for (std::size_t j = 0; j < n; ++j)
+    sx[j] = f2[j] != 0 ? pow2_floor(su / std::abs(f2[j])) : pow2_ceil(s.state_range[j]);
   for (std::size_t i = 0; i < r; ++i) {
     const double cci = comp.cc(static_cast<Eigen::Index>(i));
     if (cci != 0) sc[i] = pow2_floor(su / std::abs(cci));
@@ -373,11 +388,13 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
                           Eigen::RowVectorXd(static_cast<Eigen::Index>(n))};
     for (std::size_t i = 0; i < r; ++i) {
       const auto ii = static_cast<Eigen::Index>(i);
-      for (std::size_t j = 0; j < r; ++j) q.phi(ii, static_cast<Eigen::Index>(j)) = quant(phis[i][j]) * sc[i] / sc[j];
+      for (std::size_t j = 0; j < r; ++j)
+        q.phi(ii, static_cast<Eigen::Index>(j)) = quant(phis[i][j]) * sc[i] / sc[j];
       q.gam(ii) = quant(gams[i]) * sc[i] / sy;
       q.cc(ii) = quant(ccs[i]) * su / sc[i];
     }
-    for (std::size_t j = 0; j < n; ++j) q.f2(static_cast<Eigen::Index>(j)) = quant(f2s[j]) * su / sx[j];
+    for (std::size_t j = 0; j < n; ++j)
+      q.f2(static_cast<Eigen::Index>(j)) = quant(f2s[j]) * su / sx[j];
     return q;
   };
   auto q_exact = [&](double v) { return std::ldexp(static_cast<double>(to_raw(v, qc)), -qc); };
@@ -412,60 +429,75 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   }
   const double bmax_s = std::max({bu_s, bxc_s, bsig});
   if (!(bmax_s < std::ldexp(1.0, 31 - qv)) || !(max_rest < 0.5)) {
-    throw std::runtime_error("short-coefficient policy: a coefficient or dot product leaves its format");
+    throw std::runtime_error(
+        "short-coefficient policy: a coefficient or dot product leaves its format");
   }
 
   std::ostringstream o;
   const std::string ns = header_namespace(s, rate_hz);
-  o << "// firmware/include/imptrack/params/" << ns << ".hpp  -- GENERATED by imptrack-design, do not edit\n";
+  o << "// firmware/include/imptrack/params/" << ns
+    << ".hpp  -- GENERATED by imptrack-design, do not edit\n";
   o << "// Source: " << provenance << "\n";
-  o << "// Spec '" << s.name << "': n = " << n << ", r = " << r << ", rate " << fmt_d(rate_hz) << " Hz, delay "
-    << delay << " sample(s), command limit +-" << fmt_d(s.u_limit) << ".\n";
-  o << "// Discretisation: compensator (A_c, b_c) of eq. 13 by exact zero-order hold over T = " << fmt_d(ts)
+  o << "// Spec '" << s.name << "': n = " << n << ", r = " << r << ", rate " << fmt_d(rate_hz)
+    << " Hz, delay " << delay << " sample(s), command limit +-" << fmt_d(s.u_limit) << ".\n";
+  o << "// Discretisation: compensator (A_c, b_c) of eq. 13 by exact zero-order hold over T = "
+    << fmt_d(ts)
     << " s\n// (internal-model eigenvalues exactly exp(lambda T)); f_2 is applied unchanged.\n";
   o << "//\n// Fixed-point range analysis (assumed signal ranges, physical units):\n";
   for (std::size_t j = 0; j < n; ++j) {
-    o << "//   |" << s.states[j] << "| <= " << fmt_d(s.state_range[j]) << "  (scale 2^" << std::ilogb(sx[j]) << ")\n";
+    o << "//   |" << s.states[j] << "| <= " << fmt_d(s.state_range[j]) << "  (scale 2^"
+      << std::ilogb(sx[j]) << ")\n";
   }
-  o << "//   |y|, |y_r| <= " << fmt_d(s.output_range) << ", so |e| <= " << fmt_d(2 * s.output_range) << "  (scale 2^"
-    << std::ilogb(sy) << ")\n";
-  o << "//   |u| <= " << fmt_d(s.u_limit) << " after saturation (scale 2^" << std::ilogb(su) << ")\n";
+  o << "//   |y|, |y_r| <= " << fmt_d(s.output_range) << ", so |e| <= " << fmt_d(2 * s.output_range)
+    << "  (scale 2^" << std::ilogb(sy) << ")\n";
+  o << "//   |u| <= " << fmt_d(s.u_limit) << " after saturation (scale 2^" << std::ilogb(su)
+    << ")\n";
   for (std::size_t i = 0; i < r; ++i) {
-    o << "//   |x_c" << i + 1 << "| <= " << fmt_d(xc_range[i]) << "  (4 x simulated peak " << fmt_d(xc_sim[i])
-      << (i == 0 ? "; at least u_limit + sum |f_2j| range_j for the bumpless enable" : "") << "; scale 2^"
-      << std::ilogb(sc[i]) << ")\n";
+    o << "//   |x_c" << i + 1 << "| <= " << fmt_d(xc_range[i]) << "  (4 x simulated peak "
+      << fmt_d(xc_sim[i])
+      << (i == 0 ? "; at least u_limit + sum |f_2j| range_j for the bumpless enable" : "")
+      << "; scale 2^" << std::ilogb(sc[i]) << ")\n";
   }
-  o << "// Largest scaled signal " << fmt_d(bsig) << ". Largest scaled coefficient " << fmt_d(cmax) << " -> coefficients Q" << qc
-    << " (range +-2^" << 31 - qc << ").\n";
-  o << "// Largest dot-product bound (scaled): u_lin (before saturation) " << fmt_d(bu) << ", x_c update " << fmt_d(bxc) << " -> values Q"
-    << qv << " (range +-2^" << 31 - qv << ", margin x" << fmt_d(std::ldexp(1.0, 31 - qv) / bmax) << ");\n";
+  o << "// Largest scaled signal " << fmt_d(bsig) << ". Largest scaled coefficient " << fmt_d(cmax)
+    << " -> coefficients Q" << qc << " (range +-2^" << 31 - qc << ").\n";
+  o << "// Largest dot-product bound (scaled): u_lin (before saturation) " << fmt_d(bu)
+    << ", x_c update " << fmt_d(bxc) << " -> values Q" << qv << " (range +-2^" << 31 - qv
+    << ", margin x" << fmt_d(std::ldexp(1.0, 31 - qv) / bmax) << ");\n";
   o << "// int64 accumulators Q" << qv + qc << " stay below 2^" << std::fixed;
   o.precision(1);
   o << std::log2(bmax) + qv + qc << " < 2^62.\n";
   o.unsetf(std::ios::fixed);
   o.precision(6);
-  o << "//\n// Short-coefficient policy (imptrack/arith_short.hpp, for ARMv6-M): the same scales and value format Q"
-    << qv << ";\n// each coefficient unit + 15-bit mantissa * 2^-(16 + shift) (largest |c - unit| " << g6(max_rest)
-    << " < 0.5); every product exactly\n// rounded (1/2 LSB), int32 intermediates in range for any input; saturating int32 sums,\n// bounded by the dot-product bounds below, so nothing saturates inside these ranges.\n";
+  o << "//\n// Short-coefficient policy (imptrack/arith_short.hpp, for ARMv6-M): the same scales "
+       "and value format Q"
+    << qv << ";\n// each coefficient unit + 15-bit mantissa * 2^-(16 + shift) (largest |c - unit| "
+    << g6(max_rest)
+    << " < 0.5); every product exactly\n// rounded (1/2 LSB), int32 intermediates in range for any "
+       "input; saturating int32 sums,\n// bounded by the dot-product bounds below, so nothing "
+       "saturates inside these ranges.\n";
   o << "// Dot-product bounds with the quantised coefficients and up to " << worst_terms
-    << " roundings: u_lin " << fmt_d(bu_s) << ", x_c update " << fmt_d(bxc_s) << "\n// < 2^" << 31 - qv
-    << " (margin x" << g6(std::ldexp(1.0, 31 - qv) / bmax_s) << ").\n";
-  o << "//\n// Quantised coefficients, analysed as quantised (physical units; worst over the nominal q and the "
+    << " roundings: u_lin " << fmt_d(bu_s) << ", x_c update " << fmt_d(bxc_s) << "\n// < 2^"
+    << 31 - qv << " (margin x" << g6(std::ldexp(1.0, 31 - qv) / bmax_s) << ").\n";
+  o << "//\n// Quantised coefficients, analysed as quantised (physical units; worst over the "
+       "nominal q and the "
     << vertices_t(s).size() << " vertices):\n";
-  o << "//   internal model exp(lambda T): |mu| = " << g6(std::abs(qa_ref.mu_exact.back())) << ", arg mu = +-"
-    << g6(std::abs(std::arg(qa_ref.mu_exact.back()))) << " rad per sample\n";
+  o << "//   internal model exp(lambda T): |mu| = " << g6(std::abs(qa_ref.mu_exact.back()))
+    << ", arg mu = +-" << g6(std::abs(std::arg(qa_ref.mu_exact.back()))) << " rad per sample\n";
   auto report = [&](const std::string& name, const QuantisedAnalysis& qa) {
-    o << "//   " << name << ": |mu| - 1 = " << g6(qa.max_radius_q - 1.0) << ", | |mu_q| - |mu| | <= "
-      << g6(qa.max_radius_error) << ", arg error <= " << g6(qa.max_angle_error) << " rad (relative "
-      << g6(qa.max_rel_freq_error) << ");\n//     steady-state |e| of the sampled sine " << g6(qa.steady_error)
-      << " m; CT certificate on the quantised loop: "
+    o << "//   " << name << ": |mu| - 1 = " << g6(qa.max_radius_q - 1.0)
+      << ", | |mu_q| - |mu| | <= " << g6(qa.max_radius_error)
+      << ", arg error <= " << g6(qa.max_angle_error) << " rad (relative "
+      << g6(qa.max_rel_freq_error) << ");\n//     steady-state |e| of the sampled sine "
+      << g6(qa.steady_error) << " m; CT certificate on the quantised loop: "
       << (qa.ct.cert.certified ? "certified" : "NOT certified") << " (" << qa.ct.cert.boxes
       << " boxes); sampled-data rho " << g6(qa.sd.rho) << " (delay " << delay << ")\n";
   };
   report("exact ZOH (kDouble)", qa_ref);
   report("Q" + std::to_string(qc) + " (kFixed)", qa_fix);
   report("short (kShort)", qa_short);
-  o << "#pragma once\n\n#include <cstddef>\n#include <cstdint>\n\n#include \"imptrack/arith_short.hpp\"\n#include \"imptrack/controller.hpp\"\n#include \"imptrack/fixed.hpp\"\n#include \"imptrack/scaling.hpp\"\n\n";
+  o << "#pragma once\n\n#include <cstddef>\n#include <cstdint>\n\n#include "
+       "\"imptrack/arith_short.hpp\"\n#include \"imptrack/controller.hpp\"\n#include "
+       "\"imptrack/fixed.hpp\"\n#include \"imptrack/scaling.hpp\"\n\n";
   o << "namespace imptrack::params::" << ns << " {\n\n";
   o << "inline constexpr std::size_t kN = " << n << ", kR = " << r << ";\n";
   o << "inline constexpr double kRateHz = " << fmt_d(rate_hz) << ";\n";
@@ -475,17 +507,21 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   for (std::size_t i = 0; i < f.size(); ++i) o << (i ? ", " : "") << fmt_d(f[i]);
   o << "};\n\n";
   auto emit = [&](const std::string& type, const std::string& name, auto fmt) {
-    o << "inline constexpr ControllerParams<" << type << ", " << type << ", " << n << ", " << r << "> " << name
-      << "{\n    {";
+    o << "inline constexpr ControllerParams<" << type << ", " << type << ", " << n << ", " << r
+      << "> " << name << "{\n    {";
     for (std::size_t i = 0; i < r; ++i) {
       o << (i ? ", " : "") << "{";
-      for (std::size_t j = 0; j < r; ++j) o << (j ? ", " : "") << fmt(phi(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)));
+      for (std::size_t j = 0; j < r; ++j)
+        o << (j ? ", " : "")
+          << fmt(phi(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)));
       o << "}";
     }
     o << "},\n    {";
-    for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << fmt(gam(static_cast<Eigen::Index>(i), 0));
+    for (std::size_t i = 0; i < r; ++i)
+      o << (i ? ", " : "") << fmt(gam(static_cast<Eigen::Index>(i), 0));
     o << "},\n    {";
-    for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << fmt(comp.cc(static_cast<Eigen::Index>(i)));
+    for (std::size_t i = 0; i < r; ++i)
+      o << (i ? ", " : "") << fmt(comp.cc(static_cast<Eigen::Index>(i)));
     o << "},\n    {";
     for (std::size_t j = 0; j < n; ++j) o << (j ? ", " : "") << fmt(f2[j]);
     o << "},\n    " << fmt(-s.u_limit) << ",\n    " << fmt(s.u_limit) << "};\n\n";
@@ -501,7 +537,8 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << fmt_d(sc[i]);
   o << "}};\n\n";
   o << "// Equal to convert_params<FixedValue, FixedCoef>(kDouble, kFixedScaling).\n";
-  o << "inline constexpr ControllerParams<FixedValue, FixedCoef, " << n << ", " << r << "> kFixed{\n    {";
+  o << "inline constexpr ControllerParams<FixedValue, FixedCoef, " << n << ", " << r
+    << "> kFixed{\n    {";
   auto c = [&](double v) { return "FixedCoef::from_raw(" + raw_lit(to_raw(v, qc)) + ")"; };
   for (std::size_t i = 0; i < r; ++i) {
     o << (i ? ", " : "") << "{";
@@ -514,16 +551,18 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << c(ccs[i]);
   o << "},\n    {";
   for (std::size_t j = 0; j < n; ++j) o << (j ? ", " : "") << c(f2s[j]);
-  o << "},\n    FixedValue::from_raw(" << raw_lit(to_raw(-s.u_limit / su, qv)) << "),\n    FixedValue::from_raw("
-    << raw_lit(to_raw(s.u_limit / su, qv)) << ")};\n\n";
+  o << "},\n    FixedValue::from_raw(" << raw_lit(to_raw(-s.u_limit / su, qv))
+    << "),\n    FixedValue::from_raw(" << raw_lit(to_raw(s.u_limit / su, qv)) << ")};\n\n";
   o << "// Short-coefficient policy: the same values and scaling (kFixedScaling), coefficients\n"
-       "// ShortCoef::from_fields(mantissa, shift, unit); equal to convert_params<FixedValue, ShortCoef>(kDouble,\n"
+       "// ShortCoef::from_fields(mantissa, shift, unit); equal to convert_params<FixedValue, "
+       "ShortCoef>(kDouble,\n"
        "// kFixedScaling).\n";
-  o << "inline constexpr ControllerParams<FixedValue, ShortCoef, " << n << ", " << r << "> kShort{\n    {";
+  o << "inline constexpr ControllerParams<FixedValue, ShortCoef, " << n << ", " << r
+    << "> kShort{\n    {";
   auto sc16 = [&](double v) {
     const ShortCoef k = ShortCoef::from_double(v);
-    return "ShortCoef::from_fields(" + std::to_string(k.mant()) + ", " + std::to_string(k.shift()) + ", " +
-           std::to_string(k.unit()) + ")";
+    return "ShortCoef::from_fields(" + std::to_string(k.mant()) + ", " + std::to_string(k.shift()) +
+           ", " + std::to_string(k.unit()) + ")";
   };
   for (std::size_t i = 0; i < r; ++i) {
     o << (i ? ", " : "") << "{";
@@ -536,8 +575,8 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   for (std::size_t i = 0; i < r; ++i) o << (i ? ", " : "") << sc16(ccs[i]);
   o << "},\n    {";
   for (std::size_t j = 0; j < n; ++j) o << (j ? ", " : "") << sc16(f2s[j]);
-  o << "},\n    FixedValue::from_raw(" << raw_lit(to_raw(-s.u_limit / su, qv)) << "),\n    FixedValue::from_raw("
-    << raw_lit(to_raw(s.u_limit / su, qv)) << ")};\n\n";
+  o << "},\n    FixedValue::from_raw(" << raw_lit(to_raw(-s.u_limit / su, qv))
+    << "),\n    FixedValue::from_raw(" << raw_lit(to_raw(s.u_limit / su, qv)) << ")};\n\n";
   o << "}  // namespace imptrack::params::" << ns << "\n";
   return o.str();
 }

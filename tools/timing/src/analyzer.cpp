@@ -19,7 +19,9 @@ unsigned CounterSpec::value(const Frame& f) const {
   return static_cast<unsigned>(s.raw_unsigned(std::span<const std::uint8_t>(f.data.data(), f.len)));
 }
 
-CounterSpec CounterSpec::from_signal(const Signal& s) { return CounterSpec{s.name, s.start_bit, s.length, s.order}; }
+CounterSpec CounterSpec::from_signal(const Signal& s) {
+  return CounterSpec{s.name, s.start_bit, s.length, s.order};
+}
 
 // ---------------------------------------------------------------------------------------------
 CounterTracker::CounterTracker(unsigned bits)
@@ -57,7 +59,8 @@ void CounterTracker::add(unsigned value, bool after_gap) {
     slot(last_seq_) = 1;
     return;
   }
-  const std::int64_t seq = last_seq_ - static_cast<std::int64_t>(modulus_ - d);  // behind the newest
+  const std::int64_t seq =
+      last_seq_ - static_cast<std::int64_t>(modulus_ - d);  // behind the newest
   std::uint8_t& s = slot(seq);
   if (s) {
     ++duplicates;
@@ -75,7 +78,7 @@ struct Analyzer::IdState {
   std::uint64_t count = 0, remote = 0, reversals = 0;
   std::int64_t first_ns = 0, last_ns = 0;
   LogHistogram period;
-  RunningStats period_stats;  // ns
+  RunningStats period_stats;       // ns
   std::vector<GapRecord> largest;  // the largest periods, descending, at most max_listed
   double bus_time_exact_s = 0.0, bus_time_worst_s = 0.0;
   std::uint64_t bits_exact = 0, bits_worst = 0, stuff_exact = 0;
@@ -101,7 +104,8 @@ struct Analyzer::Pairing {
     bool valid = false;
   };
   std::vector<Pending> pending;  // commands waiting for their sensor frame, per counter value
-  std::uint64_t sensors = 0, commands = 0, unpaired = 0, repeated = 0, overwritten = 0, log_order_pairs = 0;
+  std::uint64_t sensors = 0, commands = 0, unpaired = 0, repeated = 0, overwritten = 0,
+                log_order_pairs = 0;
   std::uint64_t deadline_misses = 0, negative = 0, too_short = 0;
   LogHistogram hist;
   RunningStats stats;  // ns
@@ -113,8 +117,9 @@ namespace {
 void keep_largest(std::vector<GapRecord>& v, const GapRecord& r, std::size_t max) {
   if (max == 0) return;
   if (v.size() == max && v.back().period_ns >= r.period_ns) return;
-  auto it = std::upper_bound(v.begin(), v.end(), r,
-                             [](const GapRecord& a, const GapRecord& b) { return a.period_ns > b.period_ns; });
+  auto it = std::upper_bound(v.begin(), v.end(), r, [](const GapRecord& a, const GapRecord& b) {
+    return a.period_ns > b.period_ns;
+  });
   v.insert(it, r);
   if (v.size() > max) v.pop_back();
 }
@@ -128,7 +133,8 @@ double ts_s(std::int64_t ns) { return static_cast<double>(ns) / 1e9; }
 BusiestWindow::BusiestWindow(double window_s)
     : window_s_(window_s), window_ns_(static_cast<std::int64_t>(std::llround(window_s * 1e9))) {}
 
-void BusiestWindow::add(std::int64_t ts_ns, std::int64_t exact_ps, std::int64_t worst_ps, std::uint64_t line) {
+void BusiestWindow::add(std::int64_t ts_ns, std::int64_t exact_ps, std::int64_t worst_ps,
+                        std::uint64_t line) {
   q_.push_back({ts_ns, exact_ps, worst_ps});
   sum_exact_ += exact_ps;
   sum_worst_ += worst_ps;
@@ -161,7 +167,8 @@ nlohmann::json BusiestWindow::report(std::int64_t first_ns, std::int64_t last_ns
 }
 
 // ---------------------------------------------------------------------------------------------
-Analyzer::Analyzer(AnalyzerConfig cfg) : cfg_(std::move(cfg)), pairing_(std::make_unique<Pairing>()) {
+Analyzer::Analyzer(AnalyzerConfig cfg)
+    : cfg_(std::move(cfg)), pairing_(std::make_unique<Pairing>()) {
   for (double w : cfg_.load_windows_s) windows_.emplace_back(w);
   auto& p = *pairing_;
   p.sensor = cfg_.default_alive;
@@ -172,16 +179,22 @@ Analyzer::Analyzer(AnalyzerConfig cfg) : cfg_(std::move(cfg)), pairing_(std::mak
     const Signal* ss = sm ? sm->find_signal(cfg_.alive_counter_signal) : nullptr;
     const Signal* cs = cm ? cm->find_signal(cfg_.command_counter_signal) : nullptr;
     if (ss) p.sensor = CounterSpec::from_signal(*ss);
-    else warnings_.push_back(fmt::format("DBC has no signal {} in sensor frame {}; using bits {}|{}", cfg_.alive_counter_signal,
-                                         id_string(cfg_.sensor_key), p.sensor.start_bit, p.sensor.length));
+    else
+      warnings_.push_back(fmt::format("DBC has no signal {} in sensor frame {}; using bits {}|{}",
+                                      cfg_.alive_counter_signal, id_string(cfg_.sensor_key),
+                                      p.sensor.start_bit, p.sensor.length));
     if (cs) p.command = CounterSpec::from_signal(*cs);
-    else warnings_.push_back(fmt::format("DBC has no signal {} in command frame {}; using bits {}|{}", cfg_.command_counter_signal,
-                                         id_string(cfg_.command_key), p.command.start_bit, p.command.length));
+    else
+      warnings_.push_back(fmt::format("DBC has no signal {} in command frame {}; using bits {}|{}",
+                                      cfg_.command_counter_signal, id_string(cfg_.command_key),
+                                      p.command.start_bit, p.command.length));
   }
   unsigned bits = std::min(p.sensor.length, 16u);
-  if (p.sensor.length > 16) warnings_.push_back("sensor counter longer than 16 bits: only the low 16 bits are paired");
+  if (p.sensor.length > 16)
+    warnings_.push_back("sensor counter longer than 16 bits: only the low 16 bits are paired");
   if (p.command.length != p.sensor.length)
-    warnings_.push_back(fmt::format("sensor counter is {} bits, command echo is {} bits", p.sensor.length, p.command.length));
+    warnings_.push_back(fmt::format("sensor counter is {} bits, command echo is {} bits",
+                                    p.sensor.length, p.command.length));
   p.modulus = 1u << bits;
   p.slots.resize(p.modulus);
   p.pending.resize(p.modulus);
@@ -199,7 +212,8 @@ Analyzer::IdState& Analyzer::state_for(const Frame& f) {
     const Message* m = cfg_.dbc ? cfg_.dbc->find(key) : nullptr;
     if (m) ptr->name = m->name;
     if (cfg_.dbc) {
-      if (const Signal* s = m ? m->find_signal(cfg_.alive_counter_signal) : nullptr) ptr->counter = CounterSpec::from_signal(*s);
+      if (const Signal* s = m ? m->find_signal(cfg_.alive_counter_signal) : nullptr)
+        ptr->counter = CounterSpec::from_signal(*s);
     } else {
       ptr->counter = cfg_.default_alive;
     }
@@ -261,7 +275,8 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
   } else {
     const std::int64_t p = f.timestamp_ns - s.last_ns;
     if (s.counter && s.period_stats.count() >= 2)
-      long_gap = static_cast<double>(p) > static_cast<double>(1u << (s.counter->length - 1)) * s.period_stats.mean();
+      long_gap = static_cast<double>(p) >
+                 static_cast<double>(1u << (s.counter->length - 1)) * s.period_stats.mean();
     if (p < 0) {
       ++s.reversals;
     } else {
@@ -283,10 +298,12 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
   s.bits_exact += exact.total();
   s.bits_worst += worst.total();
   s.stuff_exact += exact.stuff;
-  const double t_exact = frame_time_s(exact, f, cfg_.bus), t_worst = frame_time_s(worst, f, cfg_.bus);
+  const double t_exact = frame_time_s(exact, f, cfg_.bus),
+               t_worst = frame_time_s(worst, f, cfg_.bus);
   s.bus_time_exact_s += t_exact;
   s.bus_time_worst_s += t_worst;
-  for (auto& w : windows_) w.add(f.timestamp_ns, std::llround(t_exact * 1e12), std::llround(t_worst * 1e12), line_no);
+  for (auto& w : windows_)
+    w.add(f.timestamp_ns, std::llround(t_exact * 1e12), std::llround(t_worst * 1e12), line_no);
   if (f.fd && (f.fd_flags & kCanFdBrs) && fd_brs_frames_++ == 0) {
     first_fd_brs_line_ = line_no;
     first_fd_brs_key_ = f.key();
@@ -311,7 +328,8 @@ void Analyzer::add_frame(const Frame& f, std::uint64_t line_no) {
     probe.order = c.order;
     return probe.fits(f.len);
   };
-  if ((key == cfg_.sensor_key && !holds(p.sensor)) || (key == cfg_.command_key && !holds(p.command))) {
+  if ((key == cfg_.sensor_key && !holds(p.sensor)) ||
+      (key == cfg_.command_key && !holds(p.command))) {
     ++p.too_short;
     return;
   }
@@ -378,7 +396,8 @@ nlohmann::json Analyzer::report() const {
   r["frames"] = frames_;
   r["malformed_lines"] = malformed_;
   json ml = json::array();
-  for (const auto& [line, reason] : malformed_list_) ml.push_back({{"line", line}, {"reason", reason}});
+  for (const auto& [line, reason] : malformed_list_)
+    ml.push_back({{"line", line}, {"reason", reason}});
   r["malformed"] = ml;
   r["blank_lines"] = blank_;
   r["error_frames"] = error_frames_;
@@ -392,8 +411,10 @@ nlohmann::json Analyzer::report() const {
   r["duration_s"] = duration_s;
   r["percentile_method"] =
       "log-linear histogram: exact below 2048 ns, else 1024 buckets per power of two; "
-      "nearest-rank, reported as the mean of the samples in the bucket: error < max(1 ns, value/1024), "
-      "exact when the bucket holds one distinct value (always for microsecond timestamps below 1.048 ms)";
+      "nearest-rank, reported as the mean of the samples in the bucket: error < max(1 ns, "
+      "value/1024), "
+      "exact when the bucket holds one distinct value (always for microsecond timestamps below "
+      "1.048 ms)";
 
   std::vector<const IdState*> sorted;
   for (const auto& [k, v] : ids_) sorted.push_back(v.get());
@@ -415,8 +436,8 @@ nlohmann::json Analyzer::report() const {
     j["length"] = {{"min", s->min_len}, {"max", s->max_len}};
     const double span_s = ts_s(s->last_ns - s->first_ns);
     const double rate = (s->count >= 2 && span_s > 0) ? static_cast<double>(s->count - 1) / span_s
-                        : duration_s > 0                ? static_cast<double>(s->count) / duration_s
-                                                        : 0.0;
+                        : duration_s > 0              ? static_cast<double>(s->count) / duration_s
+                                                      : 0.0;
     rates[s->key] = rate;
     j["rate_hz"] = rate;
     const auto& h = s->period;
@@ -496,21 +517,25 @@ nlohmann::json Analyzer::report() const {
       jit["p99_abs"] = us(dev_q(0.99));
       jit["p999_abs"] = us(dev_q(0.999));
     }
-    jit["note"] = "deviation of each period from the nominal, over periods <= 1.5 nominal (gaps excluded)";
+    jit["note"] =
+        "deviation of each period from the nominal, over periods <= 1.5 nominal (gaps excluded)";
     j["jitter_us"] = jit;
     j["gaps"] = gaps;
     j["missed_cycles"] = missed;
     json lg = json::array();
     for (const auto& g : s->largest) {
       if (nominal_ns > 0 && static_cast<double>(g.period_ns) > 1.5 * nominal_ns)
-        lg.push_back({{"line", g.line}, {"timestamp", ts_s(g.timestamp_ns)}, {"period_us", us(static_cast<double>(g.period_ns))}});
+        lg.push_back({{"line", g.line},
+                      {"timestamp", ts_s(g.timestamp_ns)},
+                      {"period_us", us(static_cast<double>(g.period_ns))}});
     }
     j["gap_list"] = lg;
     if (s->counter) {
-      j["counter"] = {{"signal", s->counter->name},   {"start_bit", s->counter->start_bit},
-                      {"length", s->counter->length}, {"lost", s->tracker.lost},
-                      {"duplicates", s->tracker.duplicates}, {"out_of_order", s->tracker.out_of_order}, {"resyncs", s->tracker.resyncs},
-                      {"frames_too_short", s->counter_short}};
+      j["counter"] = {
+          {"signal", s->counter->name},          {"start_bit", s->counter->start_bit},
+          {"length", s->counter->length},        {"lost", s->tracker.lost},
+          {"duplicates", s->tracker.duplicates}, {"out_of_order", s->tracker.out_of_order},
+          {"resyncs", s->tracker.resyncs},       {"frames_too_short", s->counter_short}};
       lost += s->tracker.lost;
       dups += s->tracker.duplicates;
       ooo += s->tracker.out_of_order;
@@ -545,8 +570,10 @@ nlohmann::json Analyzer::report() const {
   json lat;
   lat["sensor_id"] = id_string(cfg_.sensor_key);
   lat["command_id"] = id_string(cfg_.command_key);
-  lat["sensor_counter"] = {{"signal", p.sensor.name}, {"start_bit", p.sensor.start_bit}, {"length", p.sensor.length}};
-  lat["command_counter"] = {{"signal", p.command.name}, {"start_bit", p.command.start_bit}, {"length", p.command.length}};
+  lat["sensor_counter"] = {
+      {"signal", p.sensor.name}, {"start_bit", p.sensor.start_bit}, {"length", p.sensor.length}};
+  lat["command_counter"] = {
+      {"signal", p.command.name}, {"start_bit", p.command.start_bit}, {"length", p.command.length}};
   lat["count"] = p.hist.count();
   lat["mean"] = us(p.stats.mean());
   lat["min"] = us(p.stats.min());
@@ -572,7 +599,9 @@ nlohmann::json Analyzer::report() const {
   lat["budget_us"] = cfg_.budget_us ? json(*cfg_.budget_us) : json(nullptr);
   json worst = json::array();
   for (const auto& g : p.worst)
-    worst.push_back({{"line", g.line}, {"timestamp", ts_s(g.timestamp_ns)}, {"latency_us", us(static_cast<double>(g.period_ns))}});
+    worst.push_back({{"line", g.line},
+                     {"timestamp", ts_s(g.timestamp_ns)},
+                     {"latency_us", us(static_cast<double>(g.period_ns))}});
   lat["worst"] = worst;
   r["latency_us"] = lat;
   r["deadline_misses"] = p.deadline_misses;
@@ -605,13 +634,15 @@ nlohmann::json Analyzer::report() const {
   bl["control_rate_hz"] = control_rate;
   bl["control_rate_source"] = control_source;
   bl["max_control_rate_hz"] = total_worst > 0 ? control_rate * cfg_.headroom / total_worst : 0.0;
-  bl["max_control_rate_hz_actual_stuffing"] = total_exact > 0 ? control_rate * cfg_.headroom / total_exact : 0.0;
+  bl["max_control_rate_hz_actual_stuffing"] =
+      total_exact > 0 ? control_rate * cfg_.headroom / total_exact : 0.0;
   bl["fd_brs_frames"] = fd_brs_frames_;
   json bw = json::array();
   for (const auto& w : windows_) bw.push_back(w.report(first_ns_, last_ns_));
   bl["busiest_window"] = bw;
   bl["method"] =
-      "per ID: rate x mean frame time (exact stuffing / worst case, 3-bit IFS included); max control rate: all rates "
+      "per ID: rate x mean frame time (exact stuffing / worst case, 3-bit IFS included); max "
+      "control rate: all rates "
       "scaled with the control rate until worst-case load reaches the headroom";
   r["bus_load"] = bl;
 
@@ -619,16 +650,22 @@ nlohmann::json Analyzer::report() const {
   p.hist.for_each([&](std::int64_t lo, std::int64_t w, std::uint64_t c, double) {
     hl.push_back({us(static_cast<double>(lo)), us(static_cast<double>(w)), c});
   });
-  r["histograms"] = {{"format", "[lower_us, width_us, count] per non-empty bucket"}, {"period_us", hist_period}, {"latency_us", hl}};
+  r["histograms"] = {{"format", "[lower_us, width_us, count] per non-empty bucket"},
+                     {"period_us", hist_period},
+                     {"latency_us", hl}};
   std::vector<std::string> warnings = warnings_;
   if (inversions_ > 0)
-    warnings.push_back(fmt::format("timestamps go backwards {} time(s), by up to {:.1f} us (line {}): candump wrote frames out of "
-                                   "timestamp order; a period across a step back is not used",
-                                   inversions_, us(static_cast<double>(max_step_back_ns_)), max_step_back_line_));
+    warnings.push_back(
+        fmt::format("timestamps go backwards {} time(s), by up to {:.1f} us (line {}): candump "
+                    "wrote frames out of "
+                    "timestamp order; a period across a step back is not used",
+                    inversions_, us(static_cast<double>(max_step_back_ns_)), max_step_back_line_));
   if (fd_brs_frames_ > 0 && cfg_.bus.data_bitrate <= 0.0)
-    warnings.push_back(fmt::format("{} CAN FD frame(s) with BRS (first: line {}, ID {}) but no --data-bitrate: their data phase is "
-                                   "timed at the nominal bit rate, as if the bus were not switching",
-                                   fd_brs_frames_, first_fd_brs_line_, id_string(first_fd_brs_key_)));
+    warnings.push_back(
+        fmt::format("{} CAN FD frame(s) with BRS (first: line {}, ID {}) but no --data-bitrate: "
+                    "their data phase is "
+                    "timed at the nominal bit rate, as if the bus were not switching",
+                    fd_brs_frames_, first_fd_brs_line_, id_string(first_fd_brs_key_)));
   r["warnings"] = warnings;
   return r;
 }
@@ -649,7 +686,10 @@ std::uint32_t parse_id_key(std::string_view s) {
   if (s.empty() || s.size() > 8) throw std::invalid_argument("bad CAN ID");
   std::uint32_t v = 0;
   for (char c : s) {
-    int h = (c >= '0' && c <= '9') ? c - '0' : (c >= 'a' && c <= 'f') ? c - 'a' + 10 : (c >= 'A' && c <= 'F') ? c - 'A' + 10 : -1;
+    int h = (c >= '0' && c <= '9')   ? c - '0'
+            : (c >= 'a' && c <= 'f') ? c - 'a' + 10
+            : (c >= 'A' && c <= 'F') ? c - 'A' + 10
+                                     : -1;
     if (h < 0) throw std::invalid_argument("bad CAN ID (hexadecimal expected)");
     v = (v << 4) | static_cast<std::uint32_t>(h);
   }
@@ -699,68 +739,97 @@ std::string decode_frame(std::string_view line, const Frame& f, const Message& m
     } else {
       value = py_float(s.physical(data));
     }
-    parts.push_back(fmt::format("    {}: {}{}{}", s.name, value, s.unit.empty() ? "" : " ", s.unit));
+    parts.push_back(
+        fmt::format("    {}: {}{}{}", s.name, value, s.unit.empty() ? "" : " ", s.unit));
   }
   out += m.name + "(\n";
-  for (std::size_t i = 0; i < parts.size(); ++i) out += parts[i] + (i + 1 < parts.size() ? ",\n" : "\n");
+  for (std::size_t i = 0; i < parts.size(); ++i)
+    out += parts[i] + (i + 1 < parts.size() ? ",\n" : "\n");
   out += ")";
   return out;
 }
 
 std::string format_table(const nlohmann::json& r) {
   std::string o;
-  o += fmt::format("imptrack-timing: {} lines, {} frames, {} malformed, {} error frames, {:.3f} s\n",
-                   r["lines"].get<std::uint64_t>(), r["frames"].get<std::uint64_t>(), r["malformed_lines"].get<std::uint64_t>(),
-                   r["error_frames"].get<std::uint64_t>(), r["duration_s"].get<double>());
-  for (const auto& m : r["malformed"]) o += fmt::format("  malformed line {}: {}\n", m["line"].get<std::uint64_t>(), m["reason"].get<std::string>());
+  o +=
+      fmt::format("imptrack-timing: {} lines, {} frames, {} malformed, {} error frames, {:.3f} s\n",
+                  r["lines"].get<std::uint64_t>(), r["frames"].get<std::uint64_t>(),
+                  r["malformed_lines"].get<std::uint64_t>(), r["error_frames"].get<std::uint64_t>(),
+                  r["duration_s"].get<double>());
+  for (const auto& m : r["malformed"])
+    o += fmt::format("  malformed line {}: {}\n", m["line"].get<std::uint64_t>(),
+                     m["reason"].get<std::string>());
   // The mode says what the wall clock means (lockstep: the simulation's speed) and gives the
   // plant-time view; the wall-clock tables below are then labelled as such.
   const bool loop_time = !r.contains("mode") || wall_clock_is_loop_time(r["mode"]);
   if (r.contains("mode")) o += format_log_mode(r["mode"]);
   // Gaps against a wall-clock period mean nothing then: not listed (they stay in the JSON).
   o += loop_time ? "\nPeriod per ID (us)\n"
-                 : "\nWall-clock period per ID (us): the simulation's speed, not the control period (gaps not counted; the "
+                 : "\nWall-clock period per ID (us): the simulation's speed, not the control "
+                   "period (gaps not counted; the "
                    "rates and control rate below are the simulation's speed too)\n";
-  o += fmt::format("{:<12} {:<12} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>10} {:>10} {:>10} {:>6} {:>8} {:>6} {:>6} {:>6}\n", "id",
-                   "name", "count", "rate Hz", "mean", "min", "max", "std", "p50", "p99", "p99.9", "gaps", "jit p99", "lost", "dup",
-                   "ooo");
+  o += fmt::format(
+      "{:<12} {:<12} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>10} {:>10} {:>10} {:>6} {:>8} {:>6} "
+      "{:>6} {:>6}\n",
+      "id", "name", "count", "rate Hz", "mean", "min", "max", "std", "p50", "p99", "p99.9", "gaps",
+      "jit p99", "lost", "dup", "ooo");
   for (const auto& [key, j] : r["ids"].items()) {
     const auto& p = j["period_us"];
     const auto& c = j["counter"];
-    auto cnt = [&](const char* f) { return c.is_null() ? std::string("-") : std::to_string(c[f].get<std::uint64_t>()); };
+    auto cnt = [&](const char* f) {
+      return c.is_null() ? std::string("-") : std::to_string(c[f].get<std::uint64_t>());
+    };
     const auto& jit = j["jitter_us"];
-    o += fmt::format("{:<12} {:<12} {:>9} {:>9.2f} {:>10.2f} {:>10.2f} {:>10.2f} {:>9.2f} {:>10.2f} {:>10.2f} {:>10.2f} {:>6} {:>8.2f} {:>6} {:>6} {:>6}\n",
-                     key, j.value("name", std::string("")), j["count"].get<std::uint64_t>(), j["rate_hz"].get<double>(),
-                     p["mean"].get<double>(), p["min"].get<double>(), p["max"].get<double>(), p["std"].get<double>(),
-                     p["p50"].get<double>(), p["p99"].get<double>(), p["p999"].get<double>(),
-                     loop_time ? std::to_string(j["gaps"].get<std::uint64_t>()) : std::string("-"),
-                     jit.value("p99_abs", 0.0), cnt("lost"), cnt("duplicates"), cnt("out_of_order"));
+    o += fmt::format(
+        "{:<12} {:<12} {:>9} {:>9.2f} {:>10.2f} {:>10.2f} {:>10.2f} {:>9.2f} {:>10.2f} {:>10.2f} "
+        "{:>10.2f} {:>6} {:>8.2f} {:>6} {:>6} {:>6}\n",
+        key, j.value("name", std::string("")), j["count"].get<std::uint64_t>(),
+        j["rate_hz"].get<double>(), p["mean"].get<double>(), p["min"].get<double>(),
+        p["max"].get<double>(), p["std"].get<double>(), p["p50"].get<double>(),
+        p["p99"].get<double>(), p["p999"].get<double>(),
+        loop_time ? std::to_string(j["gaps"].get<std::uint64_t>()) : std::string("-"),
+        jit.value("p99_abs", 0.0), cnt("lost"), cnt("duplicates"), cnt("out_of_order"));
   }
   const auto& l = r["latency_us"];
-  o += fmt::format("\nLatency {} -> {} (us): n={} mean={:.2f} min={:.2f} p50={:.2f} p99={:.2f} p99.9={:.2f} max={:.2f}\n",
-                   l["sensor_id"].get<std::string>(), l["command_id"].get<std::string>(), l["count"].get<std::uint64_t>(),
-                   l["mean"].get<double>(), l["min"].get<double>(), l["p50"].get<double>(), l["p99"].get<double>(),
-                   l["p999"].get<double>(), l["max"].get<double>());
-  o += fmt::format("  deadline misses: {}{}  unpaired commands: {}  unanswered sensors: {}\n", r["deadline_misses"].get<std::uint64_t>(),
-                   l["budget_us"].is_null() ? std::string(" (no --budget-us)") : fmt::format(" (budget {} us)", l["budget_us"].get<double>()),
-                   r["unpaired_commands"].get<std::uint64_t>(), r["unanswered_sensors"].get<std::uint64_t>());
-  o += fmt::format("  lost: {}  duplicates: {}  out of order: {}\n", r["lost"].get<std::uint64_t>(), r["duplicates"].get<std::uint64_t>(),
-                   r["out_of_order"].get<std::uint64_t>());
+  o += fmt::format(
+      "\nLatency {} -> {} (us): n={} mean={:.2f} min={:.2f} p50={:.2f} p99={:.2f} p99.9={:.2f} "
+      "max={:.2f}\n",
+      l["sensor_id"].get<std::string>(), l["command_id"].get<std::string>(),
+      l["count"].get<std::uint64_t>(), l["mean"].get<double>(), l["min"].get<double>(),
+      l["p50"].get<double>(), l["p99"].get<double>(), l["p999"].get<double>(),
+      l["max"].get<double>());
+  o += fmt::format(
+      "  deadline misses: {}{}  unpaired commands: {}  unanswered sensors: {}\n",
+      r["deadline_misses"].get<std::uint64_t>(),
+      l["budget_us"].is_null() ? std::string(" (no --budget-us)")
+                               : fmt::format(" (budget {} us)", l["budget_us"].get<double>()),
+      r["unpaired_commands"].get<std::uint64_t>(), r["unanswered_sensors"].get<std::uint64_t>());
+  o += fmt::format("  lost: {}  duplicates: {}  out of order: {}\n", r["lost"].get<std::uint64_t>(),
+                   r["duplicates"].get<std::uint64_t>(), r["out_of_order"].get<std::uint64_t>());
   const auto& b = r["bus_load"];
-  o += fmt::format("\nBus load at {:.0f} bit/s (data {:.0f} bit/s): {:.2f} % (worst-case stuffing {:.2f} %)\n", b["bitrate"].get<double>(),
-                   b["data_bitrate"].get<double>(), b["total_percent"].get<double>(), b["total_percent_worst_case"].get<double>());
+  o += fmt::format(
+      "\nBus load at {:.0f} bit/s (data {:.0f} bit/s): {:.2f} % (worst-case stuffing {:.2f} %)\n",
+      b["bitrate"].get<double>(), b["data_bitrate"].get<double>(), b["total_percent"].get<double>(),
+      b["total_percent_worst_case"].get<double>());
   for (const auto& [key, v] : b["per_id_percent"].items())
-    o += fmt::format("  {:<12} {:>7.3f} %  (worst {:>7.3f} %, {:.1f} bits/frame, worst {:.0f})\n", key, v.get<double>(),
-                     b["per_id_percent_worst_case"][key].get<double>(), b["frame_bits"][key]["mean_exact"].get<double>(),
+    o += fmt::format("  {:<12} {:>7.3f} %  (worst {:>7.3f} %, {:.1f} bits/frame, worst {:.0f})\n",
+                     key, v.get<double>(), b["per_id_percent_worst_case"][key].get<double>(),
+                     b["frame_bits"][key]["mean_exact"].get<double>(),
                      b["frame_bits"][key]["worst_case"].get<double>());
-  o += fmt::format("  control rate {:.2f} Hz; max control rate at {:.0f} % headroom: {:.1f} Hz (worst case), {:.1f} Hz (actual stuffing)\n",
-                   b["control_rate_hz"].get<double>(), b["headroom_percent"].get<double>(), b["max_control_rate_hz"].get<double>(),
-                   b["max_control_rate_hz_actual_stuffing"].get<double>());
+  o += fmt::format(
+      "  control rate {:.2f} Hz; max control rate at {:.0f} % headroom: {:.1f} Hz (worst case), "
+      "{:.1f} Hz (actual stuffing)\n",
+      b["control_rate_hz"].get<double>(), b["headroom_percent"].get<double>(),
+      b["max_control_rate_hz"].get<double>(),
+      b["max_control_rate_hz_actual_stuffing"].get<double>());
   for (const auto& w : b["busiest_window"])
-    o += fmt::format("  busiest {} s window: {:.2f} % (worst-case stuffing {:.2f} %), {:.6f} .. {:.6f}, {} frames{}\n",
-                     w["window_s"].get<double>(), w["percent"].get<double>(), w["percent_worst_case"].get<double>(),
-                     w["start_timestamp"].get<double>(), w["end_timestamp"].get<double>(), w["frames"].get<std::uint64_t>(),
-                     w["log_shorter_than_window"].get<bool>() ? " (log shorter than the window)" : "");
+    o += fmt::format(
+        "  busiest {} s window: {:.2f} % (worst-case stuffing {:.2f} %), {:.6f} .. {:.6f}, {} "
+        "frames{}\n",
+        w["window_s"].get<double>(), w["percent"].get<double>(),
+        w["percent_worst_case"].get<double>(), w["start_timestamp"].get<double>(),
+        w["end_timestamp"].get<double>(), w["frames"].get<std::uint64_t>(),
+        w["log_shorter_than_window"].get<bool>() ? " (log shorter than the window)" : "");
   return o;
 }
 

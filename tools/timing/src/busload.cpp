@@ -37,10 +37,13 @@ void push_header(V& v, const Frame& f) {
   }
 }
 
-std::uint8_t data_byte(const Frame& f, unsigned i) { return i < f.len ? f.data[i] : std::uint8_t{0}; }
+std::uint8_t data_byte(const Frame& f, unsigned i) {
+  return i < f.len ? f.data[i] : std::uint8_t{0};
+}
 
 template <class V>
-std::uint32_t crc_bits(const V& bits, std::size_t n, unsigned width, std::uint32_t poly, std::uint32_t init) {
+std::uint32_t crc_bits(const V& bits, std::size_t n, unsigned width, std::uint32_t poly,
+                       std::uint32_t init) {
   const std::uint32_t top = 1u << (width - 1), mask = (top << 1) - 1u;
   std::uint32_t crc = init;
   for (std::size_t i = 0; i < n; ++i) {
@@ -101,10 +104,10 @@ struct FdLayout {
 FdLayout fd_layout(const Frame& f) {
   FdLayout l;
   push_header(l.bits, f);
-  l.bits.push_back(0);                   // RRS
-  if (!f.extended) l.bits.push_back(0);  // IDE (extended: IDE already in the header)
-  l.bits.push_back(1);                   // FDF
-  l.bits.push_back(0);                   // res
+  l.bits.push_back(0);                                 // RRS
+  if (!f.extended) l.bits.push_back(0);                // IDE (extended: IDE already in the header)
+  l.bits.push_back(1);                                 // FDF
+  l.bits.push_back(0);                                 // res
   l.bits.push_back((f.fd_flags & kCanFdBrs) ? 1 : 0);  // BRS
   l.arb_len = static_cast<unsigned>(l.bits.size());
   l.bits.push_back((f.fd_flags & kCanFdEsi) ? 1 : 0);  // ESI
@@ -119,7 +122,7 @@ unsigned fd_crc_width(unsigned bytes) { return bytes > 16 ? 21u : 17u; }
 unsigned fd_fixed_data_tail(unsigned bytes) {
   const unsigned crc = fd_crc_width(bytes);
   const unsigned fixed_stuff = (4u + crc + 3u) / 4u;  // 6 or 7
-  return 4u + crc + fixed_stuff + 1u;                  // stuff count + CRC + FSBs + CRC delimiter
+  return 4u + crc + fixed_stuff + 1u;                 // stuff count + CRC + FSBs + CRC delimiter
 }
 
 constexpr unsigned kFdArbHeader = 17, kFdArbHeaderExt = 36;  // SOF .. BRS
@@ -131,12 +134,15 @@ constexpr unsigned kClassicTail = 13;                        // CRC del, ACK, AC
 std::optional<std::string> bus_config_error(const BusConfig& bus) {
   auto bad = [](double r) { return !std::isfinite(r) || r < kMinBitrate || r > kMaxBitrate; };
   if (bad(bus.bitrate))
-    return fmt::format("bit rate {} bit/s is outside {:.0f}..{:.0f} bit/s", bus.bitrate, kMinBitrate, kMaxBitrate);
+    return fmt::format("bit rate {} bit/s is outside {:.0f}..{:.0f} bit/s", bus.bitrate,
+                       kMinBitrate, kMaxBitrate);
   if (bus.data_bitrate != 0.0) {
     if (bad(bus.data_bitrate))
-      return fmt::format("data bit rate {} bit/s is outside {:.0f}..{:.0f} bit/s", bus.data_bitrate, kMinBitrate, kMaxBitrate);
+      return fmt::format("data bit rate {} bit/s is outside {:.0f}..{:.0f} bit/s", bus.data_bitrate,
+                         kMinBitrate, kMaxBitrate);
     if (bus.data_bitrate < bus.bitrate)
-      return fmt::format("data bit rate {} bit/s is below the nominal bit rate {} bit/s", bus.data_bitrate, bus.bitrate);
+      return fmt::format("data bit rate {} bit/s is below the nominal bit rate {} bit/s",
+                         bus.data_bitrate, bus.bitrate);
   }
   return std::nullopt;
 }
@@ -162,8 +168,12 @@ std::vector<std::uint8_t> classic_stuffable_bits(const Frame& f) {
 }
 
 std::uint16_t can_crc15(const std::vector<std::uint8_t>& bits) { return crc15(bits, bits.size()); }
-std::uint32_t can_crc17(const std::vector<std::uint8_t>& bits) { return crc_bits(bits, bits.size(), 17, 0x1685B, 1u << 16); }
-std::uint32_t can_crc21(const std::vector<std::uint8_t>& bits) { return crc_bits(bits, bits.size(), 21, 0x102899, 1u << 20); }
+std::uint32_t can_crc17(const std::vector<std::uint8_t>& bits) {
+  return crc_bits(bits, bits.size(), 17, 0x1685B, 1u << 16);
+}
+std::uint32_t can_crc21(const std::vector<std::uint8_t>& bits) {
+  return crc_bits(bits, bits.size(), 21, 0x102899, 1u << 20);
+}
 
 std::uint8_t fd_stuff_count_field(unsigned dynamic_stuff) {
   const unsigned c = dynamic_stuff % 8u;
@@ -182,11 +192,13 @@ unsigned classic_worst_case_bits(unsigned bytes, bool extended) {
 }
 
 FrameBits fd_worst_case_bits(unsigned bytes, bool extended) {
-  const unsigned n = fd_dlc_to_len(fd_len_to_dlc(bytes > 64 ? std::uint8_t{64} : static_cast<std::uint8_t>(bytes)));
+  const unsigned n = fd_dlc_to_len(
+      fd_len_to_dlc(bytes > 64 ? std::uint8_t{64} : static_cast<std::uint8_t>(bytes)));
   const unsigned arb_len = extended ? kFdArbHeaderExt : kFdArbHeader;
   const unsigned dyn_len = arb_len + 5u + 8u * n;
-  const unsigned total_stuff = (dyn_len - 2u) / 4u;  // triggers at bit 5, 9, ... up to the last-but-one bit
-  const unsigned stuff_arb = (arb_len - 2u) / 4u;    // triggers up to the bit before BRS
+  const unsigned total_stuff =
+      (dyn_len - 2u) / 4u;  // triggers at bit 5, 9, ... up to the last-but-one bit
+  const unsigned stuff_arb = (arb_len - 2u) / 4u;  // triggers up to the bit before BRS
   FrameBits r;
   r.stuff = total_stuff;
   r.arbitration = arb_len + stuff_arb + kFdArbTail;
@@ -224,7 +236,8 @@ FrameBits exact_frame_bits(const Frame& f) {
   }
   r.stuff = stuff_arb + stuff_data;
   r.arbitration = l.arb_len + stuff_arb + kFdArbTail;
-  r.data = static_cast<unsigned>(l.bits.size()) - l.arb_len + stuff_data + fd_fixed_data_tail(wire_data_bytes(f));
+  r.data = static_cast<unsigned>(l.bits.size()) - l.arb_len + stuff_data +
+           fd_fixed_data_tail(wire_data_bytes(f));
   return r;
 }
 
@@ -242,7 +255,8 @@ WireFrame encode_frame(const Frame& f) {
   auto& out = w.bits;
   out.reserve(800);
   // Dynamic stuffing of `src` into `out`; `last_may_stuff` false: no stuff bit after the last bit.
-  auto stuff_into = [&](const auto& src, std::size_t n, bool last_may_stuff, std::size_t split, unsigned* before_split) {
+  auto stuff_into = [&](const auto& src, std::size_t n, bool last_may_stuff, std::size_t split,
+                        unsigned* before_split) {
     int prev = -1, run = 0;
     for (std::size_t i = 0; i < n; ++i) {
       const int b = src[i];
@@ -291,8 +305,8 @@ WireFrame encode_frame(const Frame& f) {
     out.push_back(1);  // CRC delimiter
     w.data_end = static_cast<unsigned>(out.size());
   }
-  out.push_back(1);                             // ACK slot as sent
-  out.push_back(1);                             // ACK delimiter
+  out.push_back(1);                                  // ACK slot as sent
+  out.push_back(1);                                  // ACK delimiter
   for (int i = 0; i < 7 + 3; ++i) out.push_back(1);  // EOF, intermission
   return w;
 }

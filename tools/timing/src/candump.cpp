@@ -5,7 +5,8 @@
 namespace imptrack::timing {
 namespace {
 
-constexpr std::array<std::uint8_t, 16> kFdLen{0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64};
+constexpr std::array<std::uint8_t, 16> kFdLen{0, 1,  2,  3,  4,  5,  6,  7,
+                                              8, 12, 16, 20, 24, 32, 48, 64};
 
 int hex_value(char c) noexcept {
   if (c >= '0' && c <= '9') return c - '0';
@@ -129,7 +130,8 @@ LineResult parse_log_frame(std::string_view t, Frame& f) noexcept {
   std::string_view rest = t.substr(hash + 1);
   if (!rest.empty() && rest.front() == '#') {  // CAN FD
     rest.remove_prefix(1);
-    if (!rest.empty() && rest.front() == '#') return {LineKind::malformed, "CAN XL frames are not supported"};
+    if (!rest.empty() && rest.front() == '#')
+      return {LineKind::malformed, "CAN XL frames are not supported"};
     if (rest.empty()) return {LineKind::malformed, "CAN FD frame without flags nibble"};
     int flags = hex_value(rest.front());
     if (flags < 0) return {LineKind::malformed, "CAN FD flags nibble is not hexadecimal"};
@@ -137,7 +139,8 @@ LineResult parse_log_frame(std::string_view t, Frame& f) noexcept {
     f.fd_flags = static_cast<std::uint8_t>(flags);
     if (const char* e = parse_payload(rest.substr(1), f, 64)) return {LineKind::malformed, e};
     std::uint8_t dlc = fd_len_to_dlc(f.len);
-    if (kFdLen[dlc] != f.len) return {LineKind::malformed, "CAN FD payload length is not a valid FD length"};
+    if (kFdLen[dlc] != f.len)
+      return {LineKind::malformed, "CAN FD payload length is not a valid FD length"};
     f.dlc = dlc;
     return {LineKind::frame, ""};
   }
@@ -188,14 +191,16 @@ LineResult parse_console_frame(Cursor& c, std::string_view id_tok, Frame& f) noe
   std::string_view digits = len_tok.substr(1, len_tok.size() - 2);
   unsigned len = 0;
   for (char ch : digits) {
-    if (ch < '0' || ch > '9' || digits.size() > 2) return {LineKind::malformed, "bad '[len]' field"};
+    if (ch < '0' || ch > '9' || digits.size() > 2)
+      return {LineKind::malformed, "bad '[len]' field"};
     len = len * 10 + static_cast<unsigned>(ch - '0');
   }
   // candump prints "[%d]" for classic frames and "[%02d]" for CAN FD frames.
   f.fd = digits.size() == 2;
   if (f.fd) {
     std::uint8_t dlc = fd_len_to_dlc(static_cast<std::uint8_t>(len > 64 ? 64 : len));
-    if (len > 64 || kFdLen[dlc] != len) return {LineKind::malformed, "CAN FD length is not a valid FD length"};
+    if (len > 64 || kFdLen[dlc] != len)
+      return {LineKind::malformed, "CAN FD length is not a valid FD length"};
     f.dlc = dlc;
   } else if (len > 8) {
     return {LineKind::malformed, "classic length above 8"};
@@ -239,7 +244,8 @@ LineResult parse_candump_line(std::string_view line, Frame& out) noexcept {
   c.skip_space();
   if (c.done()) return {LineKind::blank, ""};
   std::string_view ts = c.token();
-  if (!parse_timestamp(ts, out.timestamp_ns)) return {LineKind::malformed, "bad or missing '(seconds.fraction)' timestamp"};
+  if (!parse_timestamp(ts, out.timestamp_ns))
+    return {LineKind::malformed, "bad or missing '(seconds.fraction)' timestamp"};
   c.skip_space();
   out.interface = c.token();
   if (out.interface.empty()) return {LineKind::malformed, "missing interface name"};
@@ -253,7 +259,8 @@ LineResult parse_candump_line(std::string_view line, Frame& out) noexcept {
     c.skip_space();
     std::string_view extra = c.token();  // optional single direction flag (R/T)
     c.skip_space();
-    if (!c.done() || extra.size() > 1) return {LineKind::malformed, "trailing characters after frame"};
+    if (!c.done() || extra.size() > 1)
+      return {LineKind::malformed, "trailing characters after frame"};
   } else {
     r = parse_console_frame(c, frame_tok, out);
     if (r.kind != LineKind::frame) return r;

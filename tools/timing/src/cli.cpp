@@ -6,8 +6,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <optional>
 #include <fcntl.h>
+#include <optional>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -21,18 +21,21 @@
 namespace imptrack::timing::cli {
 
 std::string exit_status_help() {
-  return "Exit status: 0 ok; 1 the run failed (read or write error, plotting failed); 2 bad usage or bad input "
-         "(an option out of range, an unreadable log, a bad DBC, --strict with malformed log lines).";
+  return "Exit status: 0 ok; 1 the run failed (read or write error, plotting failed); 2 bad usage "
+         "or bad input "
+         "(an option out of range, an unreadable log, a bad DBC, --strict with malformed log "
+         "lines).";
 }
 
-int run_plot_script(const char* env_override, const std::string& script, const std::string& json_path,
-                    const std::string& png_path) {
+int run_plot_script(const char* env_override, const std::string& script,
+                    const std::string& json_path, const std::string& png_path) {
   const char* env = std::getenv(env_override);
   const std::string path = env && *env ? env : script;
   const pid_t pid = fork();
   if (pid < 0) return -1;
   if (pid == 0) {
-    execl("/usr/bin/python3", "python3", path.c_str(), json_path.c_str(), png_path.c_str(), static_cast<char*>(nullptr));
+    execl("/usr/bin/python3", "python3", path.c_str(), json_path.c_str(), png_path.c_str(),
+          static_cast<char*>(nullptr));
     std::perror("imptrack-timing: cannot run /usr/bin/python3");
     _exit(127);
   }
@@ -46,7 +49,8 @@ int parse_args(CLI::App& app, int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     if (e.get_exit_code() == 0) return app.exit(e);  // --help
-    std::fprintf(stderr, "%s: %s\nRun with --help for the options.\n", app.get_name().c_str(), e.what());
+    std::fprintf(stderr, "%s: %s\nRun with --help for the options.\n", app.get_name().c_str(),
+                 e.what());
     return kExitUsage;
   }
   return -1;
@@ -68,26 +72,33 @@ bool to_double(std::string_view s, double& v) {
 
 std::string range_text(double lo, Bound lb, double hi, Bound hb, std::string_view unit) {
   const std::string u = unit.empty() ? "" : fmt::format(" {}", unit);
-  if (std::isinf(hi)) return fmt::format("a finite number {} {}{}", lb == Bound::open ? ">" : ">=", lo, u);
-  return fmt::format("a number in {}{}, {}{}{}", lb == Bound::open ? "(" : "[", lo, hi, hb == Bound::open ? ")" : "]", u);
+  if (std::isinf(hi))
+    return fmt::format("a finite number {} {}{}", lb == Bound::open ? ">" : ">=", lo, u);
+  return fmt::format("a number in {}{}, {}{}{}", lb == Bound::open ? "(" : "[", lo, hi,
+                     hb == Bound::open ? ")" : "]", u);
 }
 }  // namespace
 
-double parse_number(std::string_view option, std::string_view text, double lo, Bound lo_bound, double hi, Bound hi_bound,
-                    std::string_view unit) {
+double parse_number(std::string_view option, std::string_view text, double lo, Bound lo_bound,
+                    double hi, Bound hi_bound, std::string_view unit) {
   const std::string t = trim(text);
   double v = 0;
-  const bool ok = to_double(t, v) && (lo_bound == Bound::open ? v > lo : v >= lo) && (hi_bound == Bound::open ? v < hi : v <= hi);
-  if (!ok) throw UsageError(fmt::format("{}: '{}' is not valid; expected {}", option, t, range_text(lo, lo_bound, hi, hi_bound, unit)));
+  const bool ok = to_double(t, v) && (lo_bound == Bound::open ? v > lo : v >= lo) &&
+                  (hi_bound == Bound::open ? v < hi : v <= hi);
+  if (!ok)
+    throw UsageError(fmt::format("{}: '{}' is not valid; expected {}", option, t,
+                                 range_text(lo, lo_bound, hi, hi_bound, unit)));
   return v;
 }
 
-std::uint64_t parse_count(std::string_view option, std::string_view text, std::uint64_t lo, std::uint64_t hi) {
+std::uint64_t parse_count(std::string_view option, std::string_view text, std::uint64_t lo,
+                          std::uint64_t hi) {
   const std::string t = trim(text);
   std::uint64_t v = 0;
   const auto [p, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
   if (t.empty() || ec != std::errc{} || p != t.data() + t.size() || v < lo || v > hi)
-    throw UsageError(fmt::format("{}: '{}' is not valid; expected an integer in {}..{}", option, t, lo, hi));
+    throw UsageError(
+        fmt::format("{}: '{}' is not valid; expected an integer in {}..{}", option, t, lo, hi));
   return v;
 }
 
@@ -100,8 +111,10 @@ double parse_bitrate_option(std::string_view option, std::string_view text) {
   if (mult != 1.0) s.remove_suffix(1);
   double v = 0;
   if (!to_double(s, v) || !(v * mult >= kMinBitrate && v * mult <= kMaxBitrate))
-    throw UsageError(fmt::format("{}: '{}' is not valid; expected a bit rate in bit/s from 10k to 8M (e.g. 125k, 500000, 1M, 2.5M)",
-                                 option, t));
+    throw UsageError(
+        fmt::format("{}: '{}' is not valid; expected a bit rate in bit/s from 10k to 8M (e.g. "
+                    "125k, 500000, 1M, 2.5M)",
+                    option, t));
   return v * mult;
 }
 
@@ -109,27 +122,35 @@ std::uint32_t parse_id_option(std::string_view option, std::string_view text) {
   try {
     return parse_id_key(trim(text));
   } catch (const std::exception&) {
-    throw UsageError(fmt::format("{}: '{}' is not a CAN ID; expected hexadecimal, 0x000..0x7FF standard or up to 0x1FFFFFFF "
-                                 "extended (8 digits or an 'x' suffix)",
-                                 option, trim(text)));
+    throw UsageError(fmt::format(
+        "{}: '{}' is not a CAN ID; expected hexadecimal, 0x000..0x7FF standard or up to 0x1FFFFFFF "
+        "extended (8 digits or an 'x' suffix)",
+        option, trim(text)));
   }
 }
 
 void check_output_path(std::string_view option, const std::string& path) {
   if (path.empty()) throw UsageError(fmt::format("{}: empty file name", option));
-  if (path.back() == '/') throw UsageError(fmt::format("{}: '{}' is a directory; expected a file name", option, path));
+  if (path.back() == '/')
+    throw UsageError(fmt::format("{}: '{}' is a directory; expected a file name", option, path));
   struct stat st {};
   if (::stat(path.c_str(), &st) == 0) {
-    if (S_ISDIR(st.st_mode)) throw UsageError(fmt::format("{}: '{}' is a directory; expected a file name", option, path));
+    if (S_ISDIR(st.st_mode))
+      throw UsageError(fmt::format("{}: '{}' is a directory; expected a file name", option, path));
     if (!S_ISREG(st.st_mode))
-      throw UsageError(fmt::format("{}: '{}' exists and is not a regular file (device, FIFO or socket); expected a file name", option, path));
+      throw UsageError(
+          fmt::format("{}: '{}' exists and is not a regular file (device, FIFO or socket); "
+                      "expected a file name",
+                      option, path));
   }
   const auto slash = path.rfind('/');
-  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  const std::string dir =
+      slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
   if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
     throw UsageError(fmt::format("{}: directory '{}' does not exist", option, dir));
   if (::access(dir.c_str(), W_OK) != 0)
-    throw UsageError(fmt::format("{}: cannot write in directory '{}': {}", option, dir, std::strerror(errno)));
+    throw UsageError(
+        fmt::format("{}: cannot write in directory '{}': {}", option, dir, std::strerror(errno)));
 }
 
 PendingFile::PendingFile(std::string path, std::string_view suffix) : path_(std::move(path)) {
@@ -153,7 +174,8 @@ PendingFile::~PendingFile() {
 
 bool PendingFile::write(std::string_view content, std::string& error) {
   if (temp_.empty()) {
-    error = fmt::format("cannot create a temporary file beside '{}': {}", path_, std::strerror(errno));
+    error =
+        fmt::format("cannot create a temporary file beside '{}': {}", path_, std::strerror(errno));
     return false;
   }
   std::FILE* f = std::fopen(temp_.c_str(), "wb");
@@ -161,7 +183,8 @@ bool PendingFile::write(std::string_view content, std::string& error) {
     error = fmt::format("cannot write '{}': {}", temp_, std::strerror(errno));
     return false;
   }
-  const bool ok = std::fwrite(content.data(), 1, content.size(), f) == content.size() && std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
+  const bool ok = std::fwrite(content.data(), 1, content.size(), f) == content.size() &&
+                  std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
   const int err = errno;
   if (std::fclose(f) != 0 || !ok) {
     error = fmt::format("cannot write '{}': {}", path_, std::strerror(ok ? errno : err));
@@ -179,8 +202,9 @@ bool PendingFile::commit(std::string& error) {
   return true;
 }
 
-int write_outputs(std::string_view program, const std::string& json_text, const std::string& json_path,
-                  const std::string& plot_path, const char* plot_env_override, const std::string& plot_script) {
+int write_outputs(std::string_view program, const std::string& json_text,
+                  const std::string& json_path, const std::string& plot_path,
+                  const char* plot_env_override, const std::string& plot_script) {
   std::string err;
   std::optional<PendingFile> js, png;
   if (!json_path.empty() || !plot_path.empty()) {
@@ -193,7 +217,8 @@ int write_outputs(std::string_view program, const std::string& json_text, const 
   if (!plot_path.empty()) {
     png.emplace(plot_path, ".png");
     const int rc = png->temp_path().empty() ? -1
-                                            : run_plot_script(plot_env_override, plot_script, js->temp_path(), png->temp_path());
+                                            : run_plot_script(plot_env_override, plot_script,
+                                                              js->temp_path(), png->temp_path());
     if (rc != 0) {
       fmt::print(stderr, "{}: --plot: plotting failed (status {}); no file written\n", program, rc);
       return kExitFailed;

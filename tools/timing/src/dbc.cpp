@@ -77,11 +77,41 @@ std::optional<Signal> fail_sg(std::string* error, const char* why) {
 // Statement keywords of the DBC format (Vector's DBC file format documentation); a line starting
 // with anything else is not DBC.
 bool is_dbc_keyword(std::string_view kw) {
-  static constexpr std::string_view kKeywords[] = {
-      "VERSION", "NS_", "BS_", "BU_", "BO_", "SG_", "CM_", "VAL_", "VAL_TABLE_", "BA_", "BA_DEF_", "BA_DEF_DEF_",
-      "BA_DEF_REL_", "BA_REL_", "BA_DEF_DEF_REL_", "BA_DEF_SGTYPE_", "BA_SGTYPE_", "SIG_VALTYPE_", "SIG_GROUP_",
-      "BO_TX_BU_", "EV_", "ENVVAR_DATA_", "SIG_TYPE_REF_", "SG_MUL_VAL_", "CAT_", "CAT_DEF_", "FILTER", "SGTYPE_",
-      "SGTYPE_VAL_", "SIG_GROUP_", "SIGTYPE_VALTYPE_", "NS_DESC_", "BU_SG_REL_", "BU_EV_REL_", "BU_BO_REL_"};
+  static constexpr std::string_view kKeywords[] = {"VERSION",
+                                                   "NS_",
+                                                   "BS_",
+                                                   "BU_",
+                                                   "BO_",
+                                                   "SG_",
+                                                   "CM_",
+                                                   "VAL_",
+                                                   "VAL_TABLE_",
+                                                   "BA_",
+                                                   "BA_DEF_",
+                                                   "BA_DEF_DEF_",
+                                                   "BA_DEF_REL_",
+                                                   "BA_REL_",
+                                                   "BA_DEF_DEF_REL_",
+                                                   "BA_DEF_SGTYPE_",
+                                                   "BA_SGTYPE_",
+                                                   "SIG_VALTYPE_",
+                                                   "SIG_GROUP_",
+                                                   "BO_TX_BU_",
+                                                   "EV_",
+                                                   "ENVVAR_DATA_",
+                                                   "SIG_TYPE_REF_",
+                                                   "SG_MUL_VAL_",
+                                                   "CAT_",
+                                                   "CAT_DEF_",
+                                                   "FILTER",
+                                                   "SGTYPE_",
+                                                   "SGTYPE_VAL_",
+                                                   "SIG_GROUP_",
+                                                   "SIGTYPE_VALTYPE_",
+                                                   "NS_DESC_",
+                                                   "BU_SG_REL_",
+                                                   "BU_EV_REL_",
+                                                   "BU_BO_REL_"};
   for (auto k : kKeywords)
     if (kw == k) return true;
   return false;
@@ -113,7 +143,8 @@ std::uint64_t Signal::raw_unsigned(std::span<const std::uint8_t> data) const noe
 
 std::int64_t Signal::raw(std::span<const std::uint8_t> data) const noexcept {
   std::uint64_t u = raw_unsigned(data);
-  if (is_signed && length > 0 && length < 64 && ((u >> (length - 1)) & 1u)) u |= ~std::uint64_t{0} << length;
+  if (is_signed && length > 0 && length < 64 && ((u >> (length - 1)) & 1u))
+    u |= ~std::uint64_t{0} << length;
   return static_cast<std::int64_t>(u);
 }
 
@@ -180,7 +211,8 @@ std::optional<Message> parse_bo_line(std::string_view line, std::string* error) 
   return m;
 }
 
-// SG_ <name> [M|m<n>] : <start>|<len>@<order><sign> (<factor>,<offset>) [<min>|<max>] "<unit>" <rx,...>
+// SG_ <name> [M|m<n>] : <start>|<len>@<order><sign> (<factor>,<offset>) [<min>|<max>] "<unit>"
+// <rx,...>
 std::optional<Signal> parse_sg_line(std::string_view line, std::string* error) {
   Lexer lx{line};
   if (lx.ident() != "SG_") return fail_sg(error, "not a SG_ line");
@@ -200,7 +232,8 @@ std::optional<Signal> parse_sg_line(std::string_view line, std::string* error) {
       }
       std::uint64_t v = 0;
       auto [p, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), v);
-      if (ec != std::errc{} || p != digits.data() + digits.size()) return fail_sg(error, "SG_: bad multiplex indicator");
+      if (ec != std::errc{} || p != digits.data() + digits.size())
+        return fail_sg(error, "SG_: bad multiplex indicator");
       s.mux_id = v;
     } else {
       return fail_sg(error, "SG_: bad multiplex indicator");
@@ -226,7 +259,8 @@ std::optional<Signal> parse_sg_line(std::string_view line, std::string* error) {
   else return fail_sg(error, "SG_: sign must be + or -");
   if (!lx.eat('(') || !lx.number(s.factor) || !lx.eat(',') || !lx.number(s.offset) || !lx.eat(')'))
     return fail_sg(error, "SG_: bad (factor,offset)");
-  if (!lx.eat('[') || !lx.number(s.minimum) || !lx.eat('|') || !lx.number(s.maximum) || !lx.eat(']'))
+  if (!lx.eat('[') || !lx.number(s.minimum) || !lx.eat('|') || !lx.number(s.maximum) ||
+      !lx.eat(']'))
     return fail_sg(error, "SG_: bad [min|max]");
   if (!lx.quoted(s.unit)) return fail_sg(error, "SG_: bad \"unit\"");
   while (!lx.at_end()) {
@@ -236,7 +270,8 @@ std::optional<Signal> parse_sg_line(std::string_view line, std::string* error) {
     lx.eat(',');
   }
   // Motorola signals must be walkable inside 64 bytes; Intel ones must end inside 64 bytes.
-  if (s.order == ByteOrder::intel && s.start_bit + s.length > 512) return fail_sg(error, "SG_: signal beyond 64 bytes");
+  if (s.order == ByteOrder::intel && s.start_bit + s.length > 512)
+    return fail_sg(error, "SG_: signal beyond 64 bytes");
   return s;
 }
 
@@ -260,7 +295,8 @@ Dbc parse_dbc(std::string_view text) {
   };
   while (pos <= text.size()) {
     std::size_t nl = text.find('\n', pos);
-    std::string_view line = text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
+    std::string_view line =
+        text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
     pos = nl == std::string_view::npos ? text.size() + 1 : nl + 1;
     ++lineno;
     if (in_skip) {
@@ -287,7 +323,8 @@ Dbc parse_dbc(std::string_view text) {
       current = kNone;
       if (auto m = parse_bo_line(line, &err)) {
         if (db.find(m->key()))
-          db.errors.push_back({lineno, "BO_ " + m->name + ": identifier already defined by BO_ " + db.find(m->key())->name});
+          db.errors.push_back({lineno, "BO_ " + m->name + ": identifier already defined by BO_ " +
+                                           db.find(m->key())->name});
         db.messages.push_back(std::move(*m));
         current = db.messages.size() - 1;
       } else {
@@ -301,7 +338,8 @@ Dbc parse_dbc(std::string_view text) {
         Message& m = db.messages[current];
         // A signal the message cannot hold would silently decode as zeros: reject it.
         if (!s->fits(m.dlc))
-          db.errors.push_back({lineno, "SG_ " + s->name + ": bits beyond the " + std::to_string(m.dlc) + " bytes of BO_ " + m.name});
+          db.errors.push_back({lineno, "SG_ " + s->name + ": bits beyond the " +
+                                           std::to_string(m.dlc) + " bytes of BO_ " + m.name});
         else if (m.find_signal(s->name))
           db.errors.push_back({lineno, "SG_ " + s->name + ": defined twice in BO_ " + m.name});
         m.signals.push_back(std::move(*s));
@@ -311,14 +349,20 @@ Dbc parse_dbc(std::string_view text) {
     } else {
       if (kw.empty()) kw = "(other)";
       if (!is_dbc_keyword(kw))
-        db.errors.push_back({lineno, kw == "(other)" ? std::string("not a DBC statement") : "unknown statement '" + std::string(kw) + "'"});
+        db.errors.push_back({lineno, kw == "(other)"
+                                         ? std::string("not a DBC statement")
+                                         : "unknown statement '" + std::string(kw) + "'"});
       ++db.skipped[std::string(kw)];
       current = kNone;
       // Statements that end with ';' (VAL_, CM_, BA_, ...) may continue on following lines.
-      static constexpr std::string_view kTerminated[] = {"CM_", "VAL_", "VAL_TABLE_", "BA_", "BA_DEF_", "BA_DEF_DEF_",
-                                                          "BA_DEF_REL_", "BA_REL_", "BA_DEF_DEF_REL_", "SIG_VALTYPE_",
-                                                          "SIG_GROUP_", "BO_TX_BU_", "EV_", "ENVVAR_DATA_",
-                                                          "SIG_TYPE_REF_", "SG_MUL_VAL_", "CAT_", "CAT_DEF_", "FILTER"};
+      static constexpr std::string_view kTerminated[] = {
+          "CM_",          "VAL_",         "VAL_TABLE_",
+          "BA_",          "BA_DEF_",      "BA_DEF_DEF_",
+          "BA_DEF_REL_",  "BA_REL_",      "BA_DEF_DEF_REL_",
+          "SIG_VALTYPE_", "SIG_GROUP_",   "BO_TX_BU_",
+          "EV_",          "ENVVAR_DATA_", "SIG_TYPE_REF_",
+          "SG_MUL_VAL_",  "CAT_",         "CAT_DEF_",
+          "FILTER"};
       for (auto t : kTerminated)
         if (kw == t) {
           in_skip = true;
@@ -329,7 +373,8 @@ Dbc parse_dbc(std::string_view text) {
         }
     }
   }
-  if (in_skip) db.errors.push_back({skip_from, "statement not terminated by ';' before the end of the file"});
+  if (in_skip)
+    db.errors.push_back({skip_from, "statement not terminated by ';' before the end of the file"});
   return db;
 }
 

@@ -152,14 +152,18 @@ struct Parser {
       d.object = *o;
       t = sc.next();
     }
-    if (t.kind != Token::string || t.str.empty()) return error("BA_DEF_: missing \"attribute name\"");
+    if (t.kind != Token::string || t.str.empty())
+      return error("BA_DEF_: missing \"attribute name\"");
     d.name = t.str;
     t = sc.next();
     if (t.kind != Token::ident) return error("BA_DEF_ " + d.name + ": missing value type");
     if (t.text == "INT" || t.text == "HEX" || t.text == "FLOAT") {
-      d.type = t.text == "INT" ? AttrType::integer : t.text == "HEX" ? AttrType::hex : AttrType::floating;
+      d.type = t.text == "INT"   ? AttrType::integer
+               : t.text == "HEX" ? AttrType::hex
+                                 : AttrType::floating;
       const Token a = sc.next(), b = sc.next();
-      if (a.kind != Token::number || b.kind != Token::number) return error("BA_DEF_ " + d.name + ": bad min/max");
+      if (a.kind != Token::number || b.kind != Token::number)
+        return error("BA_DEF_ " + d.name + ": bad min/max");
       d.min = a.num;
       d.max = b.num;
       if (d.min > d.max) return error("BA_DEF_ " + d.name + ": min above max");
@@ -183,7 +187,8 @@ struct Parser {
       return error("BA_DEF_ " + d.name + ": unknown value type '" + std::string(t.text) + "'");
     }
     if (sc.next().kind != Token::semicolon) return error("BA_DEF_ " + d.name + ": missing ';'");
-    if (out.defs.count(d.name)) return error("BA_DEF_ " + d.name + ": defined twice (the first is kept)");
+    if (out.defs.count(d.name))
+      return error("BA_DEF_ " + d.name + ": defined twice (the first is kept)");
     out.defs.emplace(d.name, std::move(d));
   }
 
@@ -194,7 +199,8 @@ struct Parser {
     if (!read_value(sc.next(), v)) return error("BA_DEF_DEF_ " + n.str + ": missing value");
     if (sc.next().kind != Token::semicolon) return error("BA_DEF_DEF_ " + n.str + ": missing ';'");
     auto it = out.defs.find(n.str);
-    if (it == out.defs.end()) return error("BA_DEF_DEF_ " + n.str + ": attribute not defined by a BA_DEF_");
+    if (it == out.defs.end())
+      return error("BA_DEF_DEF_ " + n.str + ": attribute not defined by a BA_DEF_");
     if (auto why = resolve(it->second, v); !why.empty()) return error("BA_DEF_DEF_: " + why);
     it->second.default_value = v;
   }
@@ -211,10 +217,12 @@ struct Parser {
       obj = *o;
       if (obj == AttrObject::message || obj == AttrObject::signal) {
         const Token id = sc.next();
-        if (id.kind != Token::number || id.num < 0 || id.num > 4294967295.0 || id.num != std::floor(id.num))
+        if (id.kind != Token::number || id.num < 0 || id.num > 4294967295.0 ||
+            id.num != std::floor(id.num))
           return error("BA_ " + n.str + ": bad message identifier");
         msg_id = static_cast<std::uint32_t>(id.num);
-        if (obj == AttrObject::signal && sc.next().kind != Token::ident) return error("BA_ " + n.str + ": missing signal name");
+        if (obj == AttrObject::signal && sc.next().kind != Token::ident)
+          return error("BA_ " + n.str + ": missing signal name");
       } else if (sc.next().kind != Token::ident) {
         return error("BA_ " + n.str + ": missing object name");
       }
@@ -225,7 +233,8 @@ struct Parser {
     if (sc.next().kind != Token::semicolon) return error("BA_ " + n.str + ": missing ';'");
     auto it = out.defs.find(n.str);
     if (it != out.defs.end()) {
-      if (it->second.object != obj) return error("BA_ " + n.str + ": assigned to another object type than its BA_DEF_");
+      if (it->second.object != obj)
+        return error("BA_ " + n.str + ": assigned to another object type than its BA_DEF_");
       if (auto why = resolve(it->second, v); !why.empty()) return error("BA_: " + why);
     } else {
       error("BA_ " + n.str + ": attribute not defined by a BA_DEF_ (value used as written)");
@@ -236,9 +245,11 @@ struct Parser {
 
 }  // namespace
 
-std::optional<AttrValue> DbcAttributes::message_value(std::string_view name, std::uint32_t key) const {
+std::optional<AttrValue> DbcAttributes::message_value(std::string_view name,
+                                                      std::uint32_t key) const {
   if (auto it = message.find({std::string(name), key}); it != message.end()) return it->second;
-  if (auto d = defs.find(std::string(name)); d != defs.end() && d->second.object == AttrObject::message)
+  if (auto d = defs.find(std::string(name));
+      d != defs.end() && d->second.object == AttrObject::message)
     return d->second.default_value;
   return std::nullopt;
 }
@@ -252,13 +263,14 @@ DbcAttributes parse_dbc_attributes(std::string_view text) {
   std::size_t pos = 0, lineno = 0;
   // Statements terminated by ';' that may span lines: skipped (or, for BA_*, collected) to the
   // ';' outside quotes, as parse_dbc does.
-  static constexpr std::string_view kTerminated[] = {"CM_", "VAL_", "VAL_TABLE_", "BA_DEF_REL_", "BA_REL_",
-                                                      "BA_DEF_DEF_REL_", "SIG_VALTYPE_", "SIG_GROUP_", "BO_TX_BU_",
-                                                      "EV_", "ENVVAR_DATA_", "SIG_TYPE_REF_", "SG_MUL_VAL_", "CAT_",
-                                                      "CAT_DEF_", "FILTER"};
+  static constexpr std::string_view kTerminated[] = {
+      "CM_",          "VAL_",       "VAL_TABLE_", "BA_DEF_REL_", "BA_REL_",      "BA_DEF_DEF_REL_",
+      "SIG_VALTYPE_", "SIG_GROUP_", "BO_TX_BU_",  "EV_",         "ENVVAR_DATA_", "SIG_TYPE_REF_",
+      "SG_MUL_VAL_",  "CAT_",       "CAT_DEF_",   "FILTER"};
   while (pos < text.size()) {
     std::size_t nl = text.find('\n', pos);
-    std::string_view line = text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
+    std::string_view line =
+        text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
     const std::size_t line_start = pos;
     pos = nl == std::string_view::npos ? text.size() : nl + 1;
     ++lineno;

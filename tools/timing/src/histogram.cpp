@@ -38,7 +38,8 @@ void LogHistogram::add(std::int64_t v, std::uint64_t n) {
   if (v < 0) v = 0;
   int b = 0, i = 0;
   bucket_of(v, b, i);
-  if (static_cast<std::size_t>(b) >= blocks_.size()) blocks_.resize(static_cast<std::size_t>(b) + 1);
+  if (static_cast<std::size_t>(b) >= blocks_.size())
+    blocks_.resize(static_cast<std::size_t>(b) + 1);
   auto& blk = blocks_[static_cast<std::size_t>(b)];
   if (!blk) {
     const int sz = block_size(b);
@@ -53,7 +54,8 @@ void LogHistogram::add(std::int64_t v, std::uint64_t n) {
   max_ = std::max(max_, v);
 }
 
-void LogHistogram::for_each(const std::function<void(std::int64_t, std::int64_t, std::uint64_t, double)>& f) const {
+void LogHistogram::for_each(
+    const std::function<void(std::int64_t, std::int64_t, std::uint64_t, double)>& f) const {
   for (std::size_t b = 0; b < blocks_.size(); ++b) {
     if (!blocks_[b]) continue;
     const int sz = block_size(static_cast<int>(b));
@@ -62,7 +64,8 @@ void LogHistogram::for_each(const std::function<void(std::int64_t, std::int64_t,
       if (!k.n) continue;
       std::int64_t lo = 0, w = 0;
       bucket_range(static_cast<int>(b), i, lo, w);
-      f(lo, w, k.n, static_cast<double>(lo) + static_cast<double>(k.offset_sum) / static_cast<double>(k.n));
+      f(lo, w, k.n,
+        static_cast<double>(lo) + static_cast<double>(k.offset_sum) / static_cast<double>(k.n));
     }
   }
 }
@@ -85,7 +88,8 @@ double LogHistogram::quantile(double q) const {
       if (k.n && seen >= rank) {
         std::int64_t lo = 0, w = 0;
         bucket_range(static_cast<int>(b), i, lo, w);
-        result = static_cast<double>(lo) + static_cast<double>(k.offset_sum) / static_cast<double>(k.n);
+        result =
+            static_cast<double>(lo) + static_cast<double>(k.offset_sum) / static_cast<double>(k.n);
         found = true;
         break;
       }

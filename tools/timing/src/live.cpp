@@ -102,16 +102,20 @@ std::uint64_t u64(const nlohmann::json& j, const char* key) {
 
 std::string check_interval(double seconds) {
   if (!std::isfinite(seconds) || seconds < kMinIntervalS || seconds > kMaxIntervalS)
-    return fmt::format("--live: the summary interval must be a number of seconds in [{}, {}], got {}", kMinIntervalS,
-                       kMaxIntervalS, seconds);
+    return fmt::format(
+        "--live: the summary interval must be a number of seconds in [{}, {}], got {}",
+        kMinIntervalS, kMaxIntervalS, seconds);
   return {};
 }
 
-std::string summary_line(const nlohmann::json& now, const nlohmann::json& before, double elapsed_s, double dt_s) {
+std::string summary_line(const nlohmann::json& now, const nlohmann::json& before, double elapsed_s,
+                         double dt_s) {
   const std::uint64_t frames = u64(now, "frames");
   const std::uint64_t frames_before = before.is_object() ? u64(before, "frames") : 0;
-  const double per_s = dt_s > 0 ? static_cast<double>(frames - std::min(frames, frames_before)) / dt_s : 0.0;
-  std::string o = fmt::format("imptrack-timing: live {:.1f} s: {} frames, {:.0f}/s", elapsed_s, frames, per_s);
+  const double per_s =
+      dt_s > 0 ? static_cast<double>(frames - std::min(frames, frames_before)) / dt_s : 0.0;
+  std::string o =
+      fmt::format("imptrack-timing: live {:.1f} s: {} frames, {:.0f}/s", elapsed_s, frames, per_s);
 
   // Per ID: frames per second of wall-clock time over the interval, busiest first.
   struct Row {
@@ -124,39 +128,44 @@ std::string summary_line(const nlohmann::json& now, const nlohmann::json& before
     if (before.is_object() && before["ids"].contains(key)) prev = u64(before["ids"][key], "count");
     const std::uint64_t c = u64(j, "count");
     if (c <= prev) continue;
-    rows.push_back({key, j.value("name", std::string{}), dt_s > 0 ? static_cast<double>(c - prev) / dt_s : 0.0});
+    rows.push_back({key, j.value("name", std::string{}),
+                    dt_s > 0 ? static_cast<double>(c - prev) / dt_s : 0.0});
   }
-  std::stable_sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.hz > b.hz; });
+  std::stable_sort(rows.begin(), rows.end(),
+                   [](const Row& a, const Row& b) { return a.hz > b.hz; });
   constexpr std::size_t kShown = 6;
   if (!rows.empty()) {
     o += " |";
     for (std::size_t i = 0; i < rows.size() && i < kShown; ++i)
-      o += fmt::format("{} {}{}{} {:.0f} Hz", i ? "," : "", rows[i].id, rows[i].name.empty() ? "" : " ", rows[i].name,
-                       rows[i].hz);
+      o += fmt::format("{} {}{}{} {:.0f} Hz", i ? "," : "", rows[i].id,
+                       rows[i].name.empty() ? "" : " ", rows[i].name, rows[i].hz);
     if (rows.size() > kShown) o += fmt::format(", +{} IDs", rows.size() - kShown);
   } else {
     o += " | no frames in the last interval";
   }
   const auto& lat = now["latency_us"];
   if (u64(lat, "count") > 0)
-    o += fmt::format(" | latency p50 {:.0f} p99 {:.0f} max {:.0f} us", lat["p50"].get<double>(), lat["p99"].get<double>(),
-                     lat["max"].get<double>());
-  o += fmt::format(" | lost {} dup {} ooo {}", u64(now, "lost"), u64(now, "duplicates"), u64(now, "out_of_order"));
+    o += fmt::format(" | latency p50 {:.0f} p99 {:.0f} max {:.0f} us", lat["p50"].get<double>(),
+                     lat["p99"].get<double>(), lat["max"].get<double>());
+  o += fmt::format(" | lost {} dup {} ooo {}", u64(now, "lost"), u64(now, "duplicates"),
+                   u64(now, "out_of_order"));
   if (const auto it = now.find("bus_load"); it != now.end() && frames > 1)
     o += fmt::format(" | bus {:.1f} %", (*it)["total_percent"].get<double>());
-  if (const std::uint64_t bad = u64(now, "malformed_lines")) o += fmt::format(" | malformed {}", bad);
+  if (const std::uint64_t bad = u64(now, "malformed_lines"))
+    o += fmt::format(" | malformed {}", bad);
   return o;
 }
 
-Result run(int fd, double interval_s, const Analyzer& an, const LineFn& on_line, std::uint64_t& too_long,
-           std::FILE* summary_out) {
+Result run(int fd, double interval_s, const Analyzer& an, const LineFn& on_line,
+           std::uint64_t& too_long, std::FILE* summary_out) {
   Result res;
   g_signal = 0;
   if (::pipe2(g_sig_pipe, O_CLOEXEC | O_NONBLOCK) != 0) {
     res.read_error = true;
     return res;
   }
-  struct sigaction sa{}, old_int{}, old_term{};
+  struct sigaction sa {
+  }, old_int{}, old_term{};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = 0;  // no SA_RESTART: poll/read return EINTR
@@ -166,7 +175,8 @@ Result run(int fd, double interval_s, const Analyzer& an, const LineFn& on_line,
   // A pipe holds 64 KiB by default, about 0.6 s of a 1 kHz SIL's candump lines: a reader that is
   // not scheduled for longer (a loaded machine, a TCG guest) blocks candump, whose socket then
   // overflows and the kernel drops frames. 1 MiB (the unprivileged limit) covers about 9 s.
-  if (struct stat st{}; ::fstat(fd, &st) == 0 && S_ISFIFO(st.st_mode)) ::fcntl(fd, F_SETPIPE_SZ, 1 << 20);
+  if (struct stat st{}; ::fstat(fd, &st) == 0 && S_ISFIFO(st.st_mode))
+    ::fcntl(fd, F_SETPIPE_SZ, 1 << 20);
 
   LineSplitter lines(on_line, too_long);
   std::vector<char> chunk(1 << 16);

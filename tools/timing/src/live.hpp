@@ -37,12 +37,13 @@ struct Result {
 // Reads `fd` until end of file or SIGINT/SIGTERM (handlers installed for the duration; after a
 // signal, what is already in the pipe is still read, without waiting for more). Every
 // `interval_s` seconds of wall-clock time one summary line of `an` goes to `summary_out`.
-Result run(int fd, double interval_s, const Analyzer& an, const LineFn& on_line, std::uint64_t& too_long,
-           std::FILE* summary_out);
+Result run(int fd, double interval_s, const Analyzer& an, const LineFn& on_line,
+           std::uint64_t& too_long, std::FILE* summary_out);
 
 // The summary line for the report `now` (cumulative) against the previous one `before` taken
 // `dt_s` seconds earlier (null before the first): frames and rates in the interval, per-ID rates,
 // latency, loss, malformed lines. Exposed for testing.
-std::string summary_line(const nlohmann::json& now, const nlohmann::json& before, double elapsed_s, double dt_s);
+std::string summary_line(const nlohmann::json& now, const nlohmann::json& before, double elapsed_s,
+                         double dt_s);
 
 }  // namespace imptrack::timing::live

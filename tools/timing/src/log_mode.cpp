@@ -17,7 +17,9 @@ const nlohmann::json* find_id(const nlohmann::json& report, std::uint32_t key) {
   return it == ids.end() ? nullptr : &*it;
 }
 
-std::uint64_t count_of(const nlohmann::json* j) { return j ? j->value("count", std::uint64_t{0}) : 0; }
+std::uint64_t count_of(const nlohmann::json* j) {
+  return j ? j->value("count", std::uint64_t{0}) : 0;
+}
 
 std::uint64_t lost_of(const nlohmann::json* j) {
   if (!j || !j->contains("counter") || (*j)["counter"].is_null()) return 0;
@@ -41,7 +43,8 @@ std::optional<LogMode> parse_log_mode(std::string_view s) {
   if (s == "realtime") return LogMode::realtime;
   if (s == "lockstep") return LogMode::lockstep;
   if (s == "bus-paced") return LogMode::bus_paced;
-  throw std::invalid_argument("--mode: '" + std::string(s) + "' is not one of auto, lockstep, realtime, bus-paced");
+  throw std::invalid_argument("--mode: '" + std::string(s) +
+                              "' is not one of auto, lockstep, realtime, bus-paced");
 }
 
 nlohmann::json log_mode(const nlohmann::json& report, const ModeHints& h) {
@@ -57,15 +60,17 @@ nlohmann::json log_mode(const nlohmann::json& report, const ModeHints& h) {
     reason = "given with --mode";
   } else if (n_sync >= 10 && 2 * n_sync >= n_sensor) {
     mode = LogMode::bus_paced;
-    reason = fmt::format("{} SYNC frames ({}) for {} SENSOR frames: one SYNC per plant step", n_sync, id_string(*h.sync_key), n_sensor);
+    reason = fmt::format("{} SYNC frames ({}) for {} SENSOR frames: one SYNC per plant step",
+                         n_sync, id_string(*h.sync_key), n_sensor);
   } else if (n_sensor >= 3 && h.control_period_us && *h.control_period_us > 0) {
     const double p50 = (*sensor)["period_us"].value("p50", 0.0);
     const double T = *h.control_period_us;
     const double rel = std::abs(p50 - T) / T;
     if (rel <= 0.10) {
       mode = LogMode::realtime;
-      reason = fmt::format("median SENSOR period {:.1f} us within 10 % of the control period {:.1f} us ({})", p50, T,
-                           h.control_period_source);
+      reason = fmt::format(
+          "median SENSOR period {:.1f} us within 10 % of the control period {:.1f} us ({})", p50, T,
+          h.control_period_source);
     } else {
       // Off the period: lockstep if every SENSOR was answered in turn (the plant waits for each
       // COMMAND), otherwise a real-time run whose senders did not hold their deadlines.
@@ -76,20 +81,27 @@ nlohmann::json log_mode(const nlohmann::json& report, const ModeHints& h) {
       if (answered >= 0.99 * n && unpaired <= 0.01 * n) {
         mode = LogMode::lockstep;
         reason = fmt::format(
-            "median SENSOR period {:.1f} us is {:.0f} % off the control period {:.1f} us ({}), no SYNC, and every SENSOR "
-            "answered in turn: the loop is not paced by a clock (a lockstep simulation); give --mode to override",
+            "median SENSOR period {:.1f} us is {:.0f} % off the control period {:.1f} us ({}), no "
+            "SYNC, and every SENSOR "
+            "answered in turn: the loop is not paced by a clock (a lockstep simulation); give "
+            "--mode to override",
             p50, 100.0 * rel, T, h.control_period_source);
       } else {
         mode = LogMode::realtime;
         reason = fmt::format(
-            "median SENSOR period {:.1f} us is {:.0f} % off the control period {:.1f} us ({}) and only {:.0f} of {:.0f} "
-            "SENSOR frames were answered in turn: a real-time run whose senders did not hold the period; give --mode "
+            "median SENSOR period {:.1f} us is {:.0f} % off the control period {:.1f} us ({}) and "
+            "only {:.0f} of {:.0f} "
+            "SENSOR frames were answered in turn: a real-time run whose senders did not hold the "
+            "period; give --mode "
             "to override",
             p50, 100.0 * rel, T, h.control_period_source, answered, n);
       }
     }
   } else {
-    reason = n_sensor < 3 ? "fewer than 3 SENSOR frames" : "no control period known (GenMsgCycleTime of the sensor frame or --control-rate)";
+    reason =
+        n_sensor < 3
+            ? "fewer than 3 SENSOR frames"
+            : "no control period known (GenMsgCycleTime of the sensor frame or --control-rate)";
     reason += ": wall-clock figures are shown as they are; give --mode";
   }
   json out;
@@ -161,12 +173,16 @@ nlohmann::json log_mode(const nlohmann::json& report, const ModeHints& h) {
     pt["answered"] = l.value("count", std::uint64_t{0});
     pt["unanswered_sensors"] = l.value("unanswered_sensors", std::uint64_t{0});
     pt["unpaired_commands"] = l.value("unpaired_commands", std::uint64_t{0});
-    pt["wall_clock_turnaround_us"] = {{"p50", l.value("p50", 0.0)}, {"p99", l.value("p99", 0.0)}, {"max", l.value("max", 0.0)}};
+    pt["wall_clock_turnaround_us"] = {
+        {"p50", l.value("p50", 0.0)}, {"p99", l.value("p99", 0.0)}, {"max", l.value("max", 0.0)}};
   }
   pt["note"] =
-      "in plant time every step has its period by construction; what the log shows is whether each step had its frames "
-      "(frames per step, counter losses) and whether every SENSOR was answered by its COMMAND (echoed counter). The "
-      "wall-clock periods, gaps, jitter and rates are the simulation's speed; the wall-clock turnaround is the firmware "
+      "in plant time every step has its period by construction; what the log shows is whether each "
+      "step had its frames "
+      "(frames per step, counter losses) and whether every SENSOR was answered by its COMMAND "
+      "(echoed counter). The "
+      "wall-clock periods, gaps, jitter and rates are the simulation's speed; the wall-clock "
+      "turnaround is the firmware "
       "process's, not a real-time latency.";
   out["plant_time"] = pt;
   return out;
@@ -181,34 +197,44 @@ bool wall_clock_is_loop_time(const nlohmann::json& mode) {
 std::string format_log_mode(const nlohmann::json& mode) {
   std::string o;
   if (!mode.is_object()) return o;
-  o += fmt::format("Mode: {} ({}: {})\n  wall-clock timestamps are {}\n", mode.value("mode", std::string("unknown")),
-                   mode.value("source", std::string()), mode.value("reason", std::string()),
-                   mode.value("wall_clock", std::string()));
+  o += fmt::format("Mode: {} ({}: {})\n  wall-clock timestamps are {}\n",
+                   mode.value("mode", std::string("unknown")), mode.value("source", std::string()),
+                   mode.value("reason", std::string()), mode.value("wall_clock", std::string()));
   const auto& pt = mode["plant_time"];
   if (pt.is_null()) return o;
-  o += fmt::format("  plant time: {} steps by {} frames ({} lost steps{})", pt["steps"].get<std::uint64_t>(),
-                   pt["step_frame"].get<std::string>(), pt["lost_steps"].get<std::uint64_t>(),
-                   pt["counter_checked"].get<bool>() ? ", from its alive counter" : ", counter not checked");
+  o += fmt::format(
+      "  plant time: {} steps by {} frames ({} lost steps{})", pt["steps"].get<std::uint64_t>(),
+      pt["step_frame"].get<std::string>(), pt["lost_steps"].get<std::uint64_t>(),
+      pt["counter_checked"].get<bool>() ? ", from its alive counter" : ", counter not checked");
   if (!pt["control_period_us"].is_null())
-    o += fmt::format(" of {:.1f} us = {:.3f} s of plant time in {:.3f} s of wall clock ({:.2f}x real time)",
-                     pt["control_period_us"].get<double>(), pt["plant_duration_s"].get<double>(),
-                     pt["wall_duration_s"].get<double>(), pt["speed_vs_real_time"].get<double>());
+    o += fmt::format(
+        " of {:.1f} us = {:.3f} s of plant time in {:.3f} s of wall clock ({:.2f}x real time)",
+        pt["control_period_us"].get<double>(), pt["plant_duration_s"].get<double>(),
+        pt["wall_duration_s"].get<double>(), pt["speed_vs_real_time"].get<double>());
   o += "\n  frames per plant step:";
   for (const auto& [key, e] : pt["per_id"].items()) {
-    o += fmt::format(" {} {} {:.4f}", key, e.value("name", std::string()), e["frames_per_step"].get<double>());
-    if (e.contains("rate_hz_plant_time")) o += fmt::format(" ({:.2f} Hz)", e["rate_hz_plant_time"].get<double>());
+    o += fmt::format(" {} {} {:.4f}", key, e.value("name", std::string()),
+                     e["frames_per_step"].get<double>());
+    if (e.contains("rate_hz_plant_time"))
+      o += fmt::format(" ({:.2f} Hz)", e["rate_hz_plant_time"].get<double>());
     o += ";";
   }
   o += "\n";
   if (pt.contains("answered"))
-    o += fmt::format("  answers: {} SENSOR frames answered by their COMMAND, {} unanswered, {} unpaired commands\n",
-                     pt["answered"].get<std::uint64_t>(), pt["unanswered_sensors"].get<std::uint64_t>(),
-                     pt["unpaired_commands"].get<std::uint64_t>());
+    o += fmt::format(
+        "  answers: {} SENSOR frames answered by their COMMAND, {} unanswered, {} unpaired "
+        "commands\n",
+        pt["answered"].get<std::uint64_t>(), pt["unanswered_sensors"].get<std::uint64_t>(),
+        pt["unpaired_commands"].get<std::uint64_t>());
   if (pt.contains("bus_load_percent_at_plant_rates"))
-    o += fmt::format("  bus load at the plant-time rates: {:.2f} % (worst-case stuffing {:.2f} %) at {:.0f} bit/s\n",
-                     pt["bus_load_percent_at_plant_rates"].get<double>(),
-                     pt["bus_load_percent_worst_case_at_plant_rates"].get<double>(), pt["bitrate"].get<double>());
-  o += "  the wall-clock periods, gaps, jitter, rates and latencies below are the simulation's speed, not the loop's timing\n";
+    o += fmt::format(
+        "  bus load at the plant-time rates: {:.2f} % (worst-case stuffing {:.2f} %) at {:.0f} "
+        "bit/s\n",
+        pt["bus_load_percent_at_plant_rates"].get<double>(),
+        pt["bus_load_percent_worst_case_at_plant_rates"].get<double>(),
+        pt["bitrate"].get<double>());
+  o += "  the wall-clock periods, gaps, jitter, rates and latencies below are the simulation's "
+       "speed, not the loop's timing\n";
   return o;
 }
 

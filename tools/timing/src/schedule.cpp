@@ -37,19 +37,26 @@ std::uint64_t arbitration_rank(std::uint32_t key) {
 }
 
 std::vector<RtaResult> response_times(const std::vector<RtaMessage>& set, const RtaConfig& cfg) {
-  if (!(cfg.tau_bit_us > 0.0) || !std::isfinite(cfg.tau_bit_us)) throw std::invalid_argument("bit time must be positive");
-  if (cfg.errors.enabled() && cfg.errors.burst == 0) throw std::invalid_argument("error burst must be at least 1");
+  if (!(cfg.tau_bit_us > 0.0) || !std::isfinite(cfg.tau_bit_us))
+    throw std::invalid_argument("bit time must be positive");
+  if (cfg.errors.enabled() && cfg.errors.burst == 0)
+    throw std::invalid_argument("error burst must be at least 1");
   for (const auto& m : set) {
     const std::string id = id_text(m.key);
-    if (!(m.T_us > 0.0) || !std::isfinite(m.T_us)) throw std::invalid_argument(id + ": period must be positive");
-    if (!(m.C_us > 0.0) || !std::isfinite(m.C_us)) throw std::invalid_argument(id + ": transmission time must be positive");
-    if (!(m.J_us >= 0.0) || !std::isfinite(m.J_us)) throw std::invalid_argument(id + ": jitter must be >= 0");
-    if (!(m.D_us >= 0.0) || !std::isfinite(m.D_us)) throw std::invalid_argument(id + ": deadline must be >= 0");
+    if (!(m.T_us > 0.0) || !std::isfinite(m.T_us))
+      throw std::invalid_argument(id + ": period must be positive");
+    if (!(m.C_us > 0.0) || !std::isfinite(m.C_us))
+      throw std::invalid_argument(id + ": transmission time must be positive");
+    if (!(m.J_us >= 0.0) || !std::isfinite(m.J_us))
+      throw std::invalid_argument(id + ": jitter must be >= 0");
+    if (!(m.D_us >= 0.0) || !std::isfinite(m.D_us))
+      throw std::invalid_argument(id + ": deadline must be >= 0");
   }
   std::vector<std::size_t> order(set.size());
   std::iota(order.begin(), order.end(), std::size_t{0});
-  std::sort(order.begin(), order.end(),
-            [&](std::size_t a, std::size_t b) { return arbitration_rank(set[a].key) < arbitration_rank(set[b].key); });
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return arbitration_rank(set[a].key) < arbitration_rank(set[b].key);
+  });
   for (std::size_t i = 1; i < order.size(); ++i)
     if (arbitration_rank(set[order[i]].key) == arbitration_rank(set[order[i - 1]].key))
       throw std::invalid_argument(id_text(set[order[i]].key) + ": identifier used by two messages");
@@ -58,7 +65,8 @@ std::vector<RtaResult> response_times(const std::vector<RtaMessage>& set, const 
   std::vector<RtaResult> out(set.size());
   // Blocking: the longest frame of lower priority (suffix maximum over the priority order).
   std::vector<double> lower_max(order.size() + 1, 0.0);
-  for (std::size_t p = order.size(); p-- > 0;) lower_max[p] = std::max(lower_max[p + 1], set[order[p]].C_us);
+  for (std::size_t p = order.size(); p-- > 0;)
+    lower_max[p] = std::max(lower_max[p + 1], set[order[p]].C_us);
 
   double hep_max_c = 0.0;
   for (std::size_t p = 0; p < order.size(); ++p) {

@@ -23,13 +23,16 @@ std::string key_text(std::uint32_t key) {
 
 bool attr_true(const std::optional<AttrValue>& v) {
   if (!v) return false;
-  if (v->is_text) return v->text == "1" || v->text == "Yes" || v->text == "yes" || v->text == "true" || v->text == "True";
+  if (v->is_text)
+    return v->text == "1" || v->text == "Yes" || v->text == "yes" || v->text == "true" ||
+           v->text == "True";
   return v->number != 0.0;
 }
 
 bool is_fd_format(const std::optional<AttrValue>& v) {
   if (!v) return false;
-  if (!v->text.empty()) return v->text.size() >= 3 && v->text.compare(v->text.size() - 3, 3, "_FD") == 0;
+  if (!v->text.empty())
+    return v->text.size() >= 3 && v->text.compare(v->text.size() - 3, 3, "_FD") == 0;
   return v->number == 14.0 || v->number == 15.0;  // Vector's VFrameFormat indices without a BA_DEF_
 }
 
@@ -40,7 +43,9 @@ const json* log_id(const json* log, std::uint32_t key) {
 }
 
 double us_now() {
-  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  return std::chrono::duration<double, std::micro>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
 }
 
 std::vector<RtaMessage> rta_set(const std::vector<SetMessage>& v) {
@@ -69,7 +74,8 @@ void frame_times(SetMessage& m, const BusConfig& bus) {
   if (!m.fd) {
     best.arbitration = m.worst.arbitration - m.worst.stuff;
   } else {
-    const unsigned arb_fixed = (m.extended ? 33u : 17u) + 12u;  // SOF..BRS, ACK, ACK delimiter, EOF, IFS
+    const unsigned arb_fixed =
+        (m.extended ? 33u : 17u) + 12u;  // SOF..BRS, ACK, ACK delimiter, EOF, IFS
     const unsigned stuff_arb = m.worst.arbitration - arb_fixed;
     best.arbitration = arb_fixed;
     best.data = m.worst.data - (m.worst.stuff - stuff_arb);
@@ -78,7 +84,8 @@ void frame_times(SetMessage& m, const BusConfig& bus) {
   m.C_best_us = frame_time_s(best, f, bus) * 1e6;
 }
 
-std::pair<std::uint32_t, double> parse_id_value(const std::string& text, const std::string& option) {
+std::pair<std::uint32_t, double> parse_id_value(const std::string& text,
+                                                const std::string& option) {
   const auto eq = text.find('=');
   if (eq == std::string::npos || eq == 0 || eq + 1 == text.size())
     throw ScheduleInputError(option + ": '" + text + "' is not ID=MICROSECONDS");
@@ -86,7 +93,8 @@ std::pair<std::uint32_t, double> parse_id_value(const std::string& text, const s
   try {
     key = parse_id_key(text.substr(0, eq));
   } catch (const std::exception&) {
-    throw ScheduleInputError(option + ": '" + text.substr(0, eq) + "' is not a CAN ID (hexadecimal, e.g. 0x101)");
+    throw ScheduleInputError(option + ": '" + text.substr(0, eq) +
+                             "' is not a CAN ID (hexadecimal, e.g. 0x101)");
   }
   double v = 0.0;
   std::size_t used = 0;
@@ -107,10 +115,12 @@ ErrorModel parse_error_model(const std::string& text) {
   bool have_interval = false;
   while (pos <= text.size()) {
     const std::size_t comma = text.find(',', pos);
-    const std::string part = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    const std::string part =
+        text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
     pos = comma == std::string::npos ? text.size() + 1 : comma + 1;
     const auto eq = part.find('=');
-    const std::string k = part.substr(0, eq), v = eq == std::string::npos ? "" : part.substr(eq + 1);
+    const std::string k = part.substr(0, eq),
+                      v = eq == std::string::npos ? "" : part.substr(eq + 1);
     double x = 0.0;
     std::size_t used = 0;
     try {
@@ -119,29 +129,35 @@ ErrorModel parse_error_model(const std::string& text) {
       used = 0;
     }
     if (eq == std::string::npos || used != v.size() || !std::isfinite(x))
-      throw ScheduleInputError("--error-model: '" + text + "' is not sporadic=T_ERROR_US[,burst=N]");
+      throw ScheduleInputError("--error-model: '" + text +
+                               "' is not sporadic=T_ERROR_US[,burst=N]");
     if (k == "sporadic") {
-      if (!(x > 0.0)) throw ScheduleInputError("--error-model: sporadic=T_ERROR_US must be > 0 microseconds");
+      if (!(x > 0.0))
+        throw ScheduleInputError("--error-model: sporadic=T_ERROR_US must be > 0 microseconds");
       e.interval_us = x;
       have_interval = true;
     } else if (k == "burst") {
-      if (x < 1 || x > 1000 || x != std::floor(x)) throw ScheduleInputError("--error-model: burst=N must be an integer in 1..1000");
+      if (x < 1 || x > 1000 || x != std::floor(x))
+        throw ScheduleInputError("--error-model: burst=N must be an integer in 1..1000");
       e.burst = static_cast<unsigned>(x);
     } else {
-      throw ScheduleInputError("--error-model: unknown key '" + k + "' (sporadic=T_ERROR_US[,burst=N])");
+      throw ScheduleInputError("--error-model: unknown key '" + k +
+                               "' (sporadic=T_ERROR_US[,burst=N])");
     }
   }
   if (!have_interval) throw ScheduleInputError("--error-model: sporadic=T_ERROR_US is required");
   return e;
 }
 
-MessageSet build_message_set(const Dbc& dbc, const DbcAttributes& attrs, const ScheduleOptions& opt, const json* log) {
+MessageSet build_message_set(const Dbc& dbc, const DbcAttributes& attrs, const ScheduleOptions& opt,
+                             const json* log) {
   MessageSet set;
   std::set<std::uint32_t> known;
   std::vector<std::string> no_period;
   for (const Message& dm : dbc.messages) {
     const std::uint32_t key = dm.key();
-    if (!known.insert(key).second) throw ScheduleInputError("DBC: message " + key_text(key) + " defined twice");
+    if (!known.insert(key).second)
+      throw ScheduleInputError("DBC: message " + key_text(key) + " defined twice");
     SetMessage m;
     m.rta.key = key;
     m.rta.name = dm.name;
@@ -152,19 +168,22 @@ MessageSet build_message_set(const Dbc& dbc, const DbcAttributes& attrs, const S
     if (brs) brs_off = !brs->text.empty() ? brs->text == "0" : brs->number == 0.0;
     m.brs = m.fd && opt.bus.data_rate() > opt.bus.bitrate && !brs_off;
     if (!m.fd && dm.dlc > 8)
-      throw ScheduleInputError(fmt::format("DBC: message {} ({}) has {} bytes: more than 8 needs CAN FD (VFrameFormat ..._FD)",
-                                           dm.name, key_text(key), dm.dlc));
+      throw ScheduleInputError(fmt::format(
+          "DBC: message {} ({}) has {} bytes: more than 8 needs CAN FD (VFrameFormat ..._FD)",
+          dm.name, key_text(key), dm.dlc));
     m.len = m.fd ? fd_dlc_to_len(fd_len_to_dlc(static_cast<std::uint8_t>(dm.dlc))) : dm.dlc;
     m.control = attr_true(attrs.message_value(opt.control_attribute, key));
     const auto cyc = attrs.message_value(opt.cycle_attribute, key);
-    const double dbc_period_us = (cyc && !cyc->is_text && cyc->number > 0) ? cyc->number * 1000.0 : 0.0;
+    const double dbc_period_us =
+        (cyc && !cyc->is_text && cyc->number > 0) ? cyc->number * 1000.0 : 0.0;
     const json* lj = log_id(log, key);
     if (auto it = opt.min_interarrival_us.find(key); it != opt.min_interarrival_us.end()) {
       m.rta.T_us = it->second;
       m.period_source = "--min-interarrival";
       if (dbc_period_us > 0)
-        set.warnings.push_back(fmt::format("{} {}: --min-interarrival {} us replaces GenMsgCycleTime {} ms", key_text(key), dm.name,
-                                           it->second, dbc_period_us / 1000.0));
+        set.warnings.push_back(
+            fmt::format("{} {}: --min-interarrival {} us replaces GenMsgCycleTime {} ms",
+                        key_text(key), dm.name, it->second, dbc_period_us / 1000.0));
     } else if (m.control && opt.control_rate_hz) {
       m.rta.T_us = 1e6 / *opt.control_rate_hz;
       m.period_source = "--control-rate";
@@ -174,7 +193,9 @@ MessageSet build_message_set(const Dbc& dbc, const DbcAttributes& attrs, const S
       m.period_source = "log";
     } else if (dbc_period_us > 0) {
       m.rta.T_us = dbc_period_us;
-      m.period_source = opt.periods_from_log ? std::string("GenMsgCycleTime (fewer than 2 frames in the log)") : std::string("GenMsgCycleTime");
+      m.period_source = opt.periods_from_log
+                            ? std::string("GenMsgCycleTime (fewer than 2 frames in the log)")
+                            : std::string("GenMsgCycleTime");
     } else {
       std::string why = "no period: no GenMsgCycleTime";
       if (opt.periods_from_log) why += " and fewer than 2 frames in the log";
@@ -220,44 +241,58 @@ MessageSet build_message_set(const Dbc& dbc, const DbcAttributes& attrs, const S
         set.messages.push_back(std::move(m));
         known.insert(key);
       } else {
-        set.warnings.push_back(fmt::format("{} is on the bus ({} frames) but not in the DBC: not analysed{}", key_text(key), n,
-                                           opt.periods_from_log ? "" : " (--periods-from-log includes it)"));
+        set.warnings.push_back(fmt::format(
+            "{} is on the bus ({} frames) but not in the DBC: not analysed{}", key_text(key), n,
+            opt.periods_from_log ? "" : " (--periods-from-log includes it)"));
       }
     }
   }
   for (const auto* opt_map : {&opt.min_interarrival_us, &opt.jitter_us, &opt.deadline_us}) {
-    const char* name = opt_map == &opt.min_interarrival_us ? "--min-interarrival" : opt_map == &opt.jitter_us ? "--jitter" : "--deadline";
+    const char* name = opt_map == &opt.min_interarrival_us ? "--min-interarrival"
+                       : opt_map == &opt.jitter_us         ? "--jitter"
+                                                           : "--deadline";
     for (const auto& [key, v] : *opt_map) {
-      if (!known.count(key)) throw ScheduleInputError(fmt::format("{}: {} is not a message of the DBC (or the log)", name, key_text(key)));
+      if (!known.count(key))
+        throw ScheduleInputError(
+            fmt::format("{}: {} is not a message of the DBC (or the log)", name, key_text(key)));
       const bool bad = opt_map == &opt.jitter_us ? !(v >= 0.0) : !(v > 0.0);
-      if (bad) throw ScheduleInputError(fmt::format("{}: {} = {} us must be {} 0", name, key_text(key), v, opt_map == &opt.jitter_us ? ">=" : ">"));
+      if (bad)
+        throw ScheduleInputError(fmt::format("{}: {} = {} us must be {} 0", name, key_text(key), v,
+                                             opt_map == &opt.jitter_us ? ">=" : ">"));
     }
   }
   if (set.messages.empty()) {
     std::string names;
     for (const auto& n : no_period) names += (names.empty() ? "" : ", ") + n;
-    throw ScheduleInputError("DBC: no message has a period (" + (names.empty() ? std::string("no messages") : names) +
-                             "): give GenMsgCycleTime attributes, --min-interarrival ID=US or --log LOG --periods-from-log");
+    throw ScheduleInputError("DBC: no message has a period (" +
+                             (names.empty() ? std::string("no messages") : names) +
+                             "): give GenMsgCycleTime attributes, --min-interarrival ID=US or "
+                             "--log LOG --periods-from-log");
   }
   if (!no_period.empty()) {
     std::string names;
     for (const auto& n : no_period) names += (names.empty() ? "" : ", ") + n;
     set.warnings.push_back("messages without a period are not analysed: " + names);
   }
-  std::sort(set.messages.begin(), set.messages.end(),
-            [](const SetMessage& a, const SetMessage& b) { return arbitration_rank(a.rta.key) < arbitration_rank(b.rta.key); });
+  std::sort(set.messages.begin(), set.messages.end(), [](const SetMessage& a, const SetMessage& b) {
+    return arbitration_rank(a.rta.key) < arbitration_rank(b.rta.key);
+  });
   for (const auto& m : set.messages)
-    if (m.control) set.control_period_us = set.control_period_us ? std::min(*set.control_period_us, m.rta.T_us) : m.rta.T_us;
+    if (m.control)
+      set.control_period_us =
+          set.control_period_us ? std::min(*set.control_period_us, m.rta.T_us) : m.rta.T_us;
   double cp_max = 0.0;
   for (const auto& m : set.messages)
     if (m.control) cp_max = std::max(cp_max, m.rta.T_us);
   if (set.control_period_us && cp_max > *set.control_period_us * (1 + 1e-6))
-    set.warnings.push_back(fmt::format("the control frames' periods differ ({} .. {} us): the control period is the smallest",
-                                       *set.control_period_us, cp_max));
+    set.warnings.push_back(fmt::format(
+        "the control frames' periods differ ({} .. {} us): the control period is the smallest",
+        *set.control_period_us, cp_max));
   return set;
 }
 
-ControlRateResult max_control_rate(const MessageSet& set, const BusConfig& bus, const RtaConfig& cfg, FrameFormat fmt_) {
+ControlRateResult max_control_rate(const MessageSet& set, const BusConfig& bus,
+                                   const RtaConfig& cfg, FrameFormat fmt_) {
   ControlRateResult out;
   std::vector<SetMessage> v = set.messages;
   double c_control = 0.0;
@@ -281,7 +316,9 @@ ControlRateResult max_control_rate(const MessageSet& set, const BusConfig& bus, 
     }
   }
   if (!any) {
-    out.note = "no frame of the set is marked once per control cycle (message attribute ControlCycleFrame)";
+    out.note =
+        "no frame of the set is marked once per control cycle (message attribute "
+        "ControlCycleFrame)";
     return out;
   }
   auto ok = [&](double Tc) {
@@ -296,7 +333,9 @@ ControlRateResult max_control_rate(const MessageSet& set, const BusConfig& bus, 
   for (const auto& m : set.messages) max_T = std::max(max_T, m.rta.T_us);
   double hi = std::max(1e7, 10.0 * max_T);
   if (!ok(hi)) {
-    out.note = "not schedulable at any control rate: a frame misses its deadline even with the control frames at 0.1 Hz";
+    out.note =
+        "not schedulable at any control rate: a frame misses its deadline even with the control "
+        "frames at 0.1 Hz";
     return out;
   }
   double lo = c_control;  // the control frames alone would fill the bus
@@ -312,7 +351,8 @@ ControlRateResult max_control_rate(const MessageSet& set, const BusConfig& bus, 
   return out;
 }
 
-json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const json* log, const json* mode) {
+json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const json* log,
+                     const json* mode) {
   json r;
   r["tool"] = "imptrack-timing schedule";
   r["schema_version"] = 1;
@@ -323,18 +363,27 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
   RtaConfig cfg;
   cfg.tau_bit_us = tau;
   cfg.errors = opt.errors;
-  r["error_model"] = opt.errors.enabled()
-                         ? json{{"model", "sporadic"}, {"interval_us", opt.errors.interval_us}, {"burst", opt.errors.burst},
-                                {"overhead_bits", opt.errors.overhead_bits},
-                                {"term", "E(t) = (burst + ceil(t / interval) - 1) (31 tau_bit + max C over hep(m))"}}
-                         : json(nullptr);
+  r["error_model"] =
+      opt.errors.enabled()
+          ? json{{"model", "sporadic"},
+                 {"interval_us", opt.errors.interval_us},
+                 {"burst", opt.errors.burst},
+                 {"overhead_bits", opt.errors.overhead_bits},
+                 {"term",
+                  "E(t) = (burst + ceil(t / interval) - 1) (31 tau_bit + max C over hep(m))"}}
+          : json(nullptr);
   r["assumptions"] = {
-      "one bus; non-preemptive fixed priorities by identifier; every node queues its highest-priority pending frame "
+      "one bus; non-preemptive fixed priorities by identifier; every node queues its "
+      "highest-priority pending frame "
       "(no FIFO queues, no priority inversion in the controllers)",
-      "each message queued at most once per T (period or minimum inter-arrival), up to J after its arrival; releases "
-      "independent (no offsets between messages, so request/answer chains are analysed pessimistically)",
-      "worst-case bit stuffing for C; blocking by the longest lower-priority frame; D = T unless given",
-      opt.errors.enabled() ? "errors: the simple sporadic model (see error_model)" : "no errors on the bus (--error-model adds them)"};
+      "each message queued at most once per T (period or minimum inter-arrival), up to J after its "
+      "arrival; releases "
+      "independent (no offsets between messages, so request/answer chains are analysed "
+      "pessimistically)",
+      "worst-case bit stuffing for C; blocking by the longest lower-priority frame; D = T unless "
+      "given",
+      opt.errors.enabled() ? "errors: the simple sporadic model (see error_model)"
+                           : "no errors on the bus (--error-model adds them)"};
 
   const double t0 = us_now();
   const auto rta = rta_set(set.messages);
@@ -342,13 +391,16 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
   r["analysis_time_us"] = us_now() - t0;
 
   const json* lat = log && log->contains("latency_us") ? &(*log)["latency_us"] : nullptr;
-  const std::uint32_t answer = opt.answer_key.value_or(0x180), request = opt.request_key.value_or(0x101);
+  const std::uint32_t answer = opt.answer_key.value_or(0x180),
+                      request = opt.request_key.value_or(0x101);
   const bool wall_ok = !mode || wall_clock_is_loop_time(*mode);
-  const std::string mode_name_s = mode ? mode->value("mode", std::string("unknown")) : std::string("unknown");
-  const std::string wall_note =
-      fmt::format("wall clock = the simulation's speed ({}): the model's periods are plant time, so wall-clock periods "
-                  "and delays do not test it; see the plant-time view",
-                  mode_name_s);
+  const std::string mode_name_s =
+      mode ? mode->value("mode", std::string("unknown")) : std::string("unknown");
+  const std::string wall_note = fmt::format(
+      "wall clock = the simulation's speed ({}): the model's periods are plant time, so wall-clock "
+      "periods "
+      "and delays do not test it; see the plant-time view",
+      mode_name_s);
 
   json msgs = json::object(), flags = json::array();
   double util = 0.0, util_log = 0.0;
@@ -385,9 +437,14 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
     schedulable = schedulable && x.schedulable;
     j["observed_max_latency_us"] = nullptr;
     json mflags = json::array();
-    auto flag = [&](const std::string& what, double observed, double bound, const std::string& why) {
-      json f = {{"id", key_text(m.rta.key)}, {"name", m.rta.name}, {"what", what}, {"observed_us", observed},
-                {"bound_us", num_or_null(bound)}, {"explanation", why}};
+    auto flag = [&](const std::string& what, double observed, double bound,
+                    const std::string& why) {
+      json f = {{"id", key_text(m.rta.key)},
+                {"name", m.rta.name},
+                {"what", what},
+                {"observed_us", observed},
+                {"bound_us", num_or_null(bound)},
+                {"explanation", why}};
       mflags.push_back(f);
       flags.push_back(f);
     };
@@ -401,26 +458,32 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
       } else {
         ob["frames"] = (*lj)["count"];
         const auto& p = (*lj)["period_us"];
-        ob["period_us"] = {{"min", p["min"]}, {"mean", p["mean"]}, {"p50", p["p50"]}, {"max", p["max"]}};
+        ob["period_us"] = {
+            {"min", p["min"]}, {"mean", p["mean"]}, {"p50", p["p50"]}, {"max", p["max"]}};
         const auto& jit = (*lj)["jitter_us"];
         ob["nominal_period_us"] = jit["nominal_period_us"];
         const double dev = jit.value("max_abs", 0.0);
-        const double dev_bound = x.bounded ? x.R_us - m.C_best_us : std::numeric_limits<double>::infinity();
+        const double dev_bound =
+            x.bounded ? x.R_us - m.C_best_us : std::numeric_limits<double>::infinity();
         ob["release_jitter_us"] = dev;
         ob["release_jitter_bound_us"] = num_or_null(dev_bound);
         ob["gaps"] = (*lj)["gaps"];
         ob["lost"] = (*lj)["counter"].is_null() ? json(nullptr) : (*lj)["counter"]["lost"];
         if (jit.value("samples", 0) > 0 && dev > dev_bound)
           flag("period deviation from T (completion-to-completion, gaps excluded)", dev, dev_bound,
-               wall_ok ? "the senders' own release jitter is not in the model (J = " + fmt::format("{}", m.rta.J_us) +
-                             " us; --jitter ID=US models it): OS scheduling, a loaded host or a VM delays the queueing"
+               wall_ok ? "the senders' own release jitter is not in the model (J = " +
+                             fmt::format("{}", m.rta.J_us) +
+                             " us; --jitter ID=US models it): OS scheduling, a loaded host or a VM "
+                             "delays the queueing"
                        : wall_note);
         const auto gaps = (*lj).value("gaps", std::uint64_t{0});
         if (gaps > 0)
           flag(fmt::format("{} periods longer than 1.5 T ({} lost by the alive counter)", gaps,
                            ob["lost"].is_null() ? std::string("not checked") : ob["lost"].dump()),
                (*lj)["period_us"].value("max", 0.0), 1.5 * m.rta.T_us,
-               wall_ok ? "lost frames or a sender that stalled: the model assumes every instance is queued on time" : wall_note);
+               wall_ok ? "lost frames or a sender that stalled: the model assumes every instance "
+                         "is queued on time"
+                       : wall_note);
         // Log stuffing at the model's rate: the mean frame time seen in the log over T.
         const double rate = lj->value("rate_hz", 0.0);
         const double pct = (*log)["bus_load"]["per_id_percent"].value(id_string(m.rta.key), 0.0);
@@ -430,14 +493,21 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
       if (m.rta.key == answer && lat && lat->value("count", 0) > 0) {
         const double mx = lat->value("max", 0.0);
         j["observed_max_latency_us"] = mx;
-        ob["answer_delay_us"] = {{"request", key_text(request)}, {"count", (*lat)["count"]}, {"p50", (*lat)["p50"]},
-                                 {"p99", (*lat)["p99"]}, {"max", mx},
-                                 {"bound", "R of the answer: its delay after the request completed, with the responder's "
-                                           "compute time as the answer's queuing jitter J"}};
+        ob["answer_delay_us"] = {
+            {"request", key_text(request)},
+            {"count", (*lat)["count"]},
+            {"p50", (*lat)["p50"]},
+            {"p99", (*lat)["p99"]},
+            {"max", mx},
+            {"bound",
+             "R of the answer: its delay after the request completed, with the responder's "
+             "compute time as the answer's queuing jitter J"}};
         if (mx > x.R_us || !x.bounded)
           flag(fmt::format("answer delay after its request {}", key_text(request)), mx, x.R_us,
-               wall_ok ? fmt::format("the delay includes the responder's compute time (and any scheduling delay of its OS "
-                                     "or VM) from receiving {} to queueing the answer, which the model counts only as "
+               wall_ok ? fmt::format("the delay includes the responder's compute time (and any "
+                                     "scheduling delay of its OS "
+                                     "or VM) from receiving {} to queueing the answer, which the "
+                                     "model counts only as "
                                      "the answer's queuing jitter (J = {} us; --jitter {}=US)",
                                      key_text(request), m.rta.J_us, key_text(m.rta.key))
                        : wall_note);
@@ -452,7 +522,8 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
   r["utilisation_percent"] = 100.0 * util;
   r["utilisation_percent_log_stuffing"] = util_log_ok ? json(100.0 * util_log) : json(nullptr);
   json ex = json::array();
-  for (const auto& e : set.excluded) ex.push_back({{"id", key_text(e.key)}, {"name", e.name}, {"reason", e.reason}});
+  for (const auto& e : set.excluded)
+    ex.push_back({{"id", key_text(e.key)}, {"name", e.name}, {"reason", e.reason}});
   r["excluded"] = ex;
 
   // Highest control rate, as the set is and re-timed as classic and as FD frames.
@@ -468,7 +539,8 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
     if (m.control) names.push_back(key_text(m.rta.key) + " " + m.rta.name);
   cr["control_frames"] = names;
   cr["control_period_us"] = set.control_period_us ? json(*set.control_period_us) : json(nullptr);
-  cr["control_rate_hz"] = set.control_period_us ? json(1e6 / *set.control_period_us) : json(nullptr);
+  cr["control_rate_hz"] =
+      set.control_period_us ? json(1e6 / *set.control_period_us) : json(nullptr);
   cr["as_set_hz"] = as_set.hz ? json(*as_set.hz) : json(nullptr);
   cr["classic_hz"] = classic.hz ? json(*classic.hz) : json(nullptr);
   cr["fd_hz"] = fd.hz ? json(*fd.hz) : json(nullptr);
@@ -476,7 +548,8 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
   cr["fd_data_bitrate"] = opt.bus.data_rate();
   cr["note"] = !as_set.note.empty() ? as_set.note : !classic.note.empty() ? classic.note : fd.note;
   cr["method"] =
-      "the control frames' periods (and deadlines unless given) set to 1/rate, the other frames unchanged; bisection "
+      "the control frames' periods (and deadlines unless given) set to 1/rate, the other frames "
+      "unchanged; bisection "
       "on the period (response times grow monotonically as it shrinks) to 1e-9 relative";
   r["max_control_rate"] = cr;
 
@@ -487,9 +560,14 @@ json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const js
     o["duration_s"] = log->value("duration_s", 0.0);
     if (mode) o["mode"] = *mode;
     if (log->value("error_frames", 0) > 0 && !opt.errors.enabled())
-      flags.push_back({{"id", "bus"}, {"name", ""}, {"what", fmt::format("{} error frames in the log", log->value("error_frames", 0))},
-                       {"observed_us", nullptr}, {"bound_us", nullptr},
-                       {"explanation", "the model assumes an error-free bus: --error-model sporadic=US adds errors"}});
+      flags.push_back(
+          {{"id", "bus"},
+           {"name", ""},
+           {"what", fmt::format("{} error frames in the log", log->value("error_frames", 0))},
+           {"observed_us", nullptr},
+           {"bound_us", nullptr},
+           {"explanation",
+            "the model assumes an error-free bus: --error-model sporadic=US adds errors"}});
     r["observations"] = o;
   } else {
     r["observations"] = nullptr;
@@ -504,47 +582,71 @@ std::string format_schedule(const json& r) {
   auto num = [](const json& v, const char* f = "{:.1f}") {
     return v.is_null() ? std::string("inf") : fmt::format(fmt::runtime(f), v.get<double>());
   };
-  o += fmt::format("imptrack-timing schedule: {:.0f} bit/s (tau_bit {:.3f} us){}\n", r["bitrate"].get<double>(),
-                   r["tau_bit_us"].get<double>(),
-                   r["data_bitrate"].is_null() ? std::string() : fmt::format(", data phase {:.0f} bit/s", r["data_bitrate"].get<double>()));
+  o += fmt::format("imptrack-timing schedule: {:.0f} bit/s (tau_bit {:.3f} us){}\n",
+                   r["bitrate"].get<double>(), r["tau_bit_us"].get<double>(),
+                   r["data_bitrate"].is_null()
+                       ? std::string()
+                       : fmt::format(", data phase {:.0f} bit/s", r["data_bitrate"].get<double>()));
   o += "worst-case response times, Davis, Burns, Bril, Lukkien 2007 (revised analysis); ";
-  o += r["error_model"].is_null() ? "no errors\n" : fmt::format("errors: sporadic every {} us, burst {}\n", r["error_model"]["interval_us"].get<double>(),
-                                                               r["error_model"]["burst"].get<unsigned>());
-  if (!r["observations"].is_null() && r["observations"].contains("mode")) o += format_log_mode(r["observations"]["mode"]);
-  o += fmt::format("\n{:<10} {:<12} {:<8} {:>5} {:>9} {:>10} {:>8} {:>10} {:>9} {:>10} {:>10} {:>5} {:>10}\n", "id", "name", "format", "bytes",
-                   "C us", "T us", "J us", "D us", "B us", "R us", "slack us", "ok", "obs max us");
+  o += r["error_model"].is_null() ? "no errors\n"
+                                  : fmt::format("errors: sporadic every {} us, burst {}\n",
+                                                r["error_model"]["interval_us"].get<double>(),
+                                                r["error_model"]["burst"].get<unsigned>());
+  if (!r["observations"].is_null() && r["observations"].contains("mode"))
+    o += format_log_mode(r["observations"]["mode"]);
+  o += fmt::format(
+      "\n{:<10} {:<12} {:<8} {:>5} {:>9} {:>10} {:>8} {:>10} {:>9} {:>10} {:>10} {:>5} {:>10}\n",
+      "id", "name", "format", "bytes", "C us", "T us", "J us", "D us", "B us", "R us", "slack us",
+      "ok", "obs max us");
   for (const auto& [key, m] : r["messages"].items()) {
     const auto& f = m["frame"];
-    o += fmt::format("{:<10} {:<12} {:<8} {:>5} {:>9.2f} {:>10.1f} {:>8.1f} {:>10.1f} {:>9.2f} {:>10} {:>10} {:>5} {:>10}\n", key,
-                     m["name"].get<std::string>(), f["format"].get<std::string>() + (f["brs"].get<bool>() ? "+brs" : ""),
-                     f["bytes"].get<unsigned>(), m["C_us"].get<double>(), m["T_us"].get<double>(), m["J_us"].get<double>(),
-                     m["D_us"].get<double>(), m["B_us"].get<double>(), num(m["R_us"], "{:.2f}"), num(m["slack_us"], "{:.2f}"),
-                     m["schedulable"].get<bool>() ? "yes" : "NO",
-                     m["observed_max_latency_us"].is_null() ? std::string("-") : num(m["observed_max_latency_us"]));
+    o += fmt::format(
+        "{:<10} {:<12} {:<8} {:>5} {:>9.2f} {:>10.1f} {:>8.1f} {:>10.1f} {:>9.2f} {:>10} {:>10} "
+        "{:>5} {:>10}\n",
+        key, m["name"].get<std::string>(),
+        f["format"].get<std::string>() + (f["brs"].get<bool>() ? "+brs" : ""),
+        f["bytes"].get<unsigned>(), m["C_us"].get<double>(), m["T_us"].get<double>(),
+        m["J_us"].get<double>(), m["D_us"].get<double>(), m["B_us"].get<double>(),
+        num(m["R_us"], "{:.2f}"), num(m["slack_us"], "{:.2f}"),
+        m["schedulable"].get<bool>() ? "yes" : "NO",
+        m["observed_max_latency_us"].is_null() ? std::string("-")
+                                               : num(m["observed_max_latency_us"]));
   }
-  o += fmt::format("\nset: {}; worst-case utilisation {:.2f} %", r["schedulable"].get<bool>() ? "schedulable" : "NOT schedulable",
+  o += fmt::format("\nset: {}; worst-case utilisation {:.2f} %",
+                   r["schedulable"].get<bool>() ? "schedulable" : "NOT schedulable",
                    r["utilisation_percent"].get<double>());
   if (!r["utilisation_percent_log_stuffing"].is_null())
-    o += fmt::format(" (with the log's stuffing at these periods: {:.2f} %)", r["utilisation_percent_log_stuffing"].get<double>());
+    o += fmt::format(" (with the log's stuffing at these periods: {:.2f} %)",
+                     r["utilisation_percent_log_stuffing"].get<double>());
   o += "\n";
   const auto& cr = r["max_control_rate"];
   if (!cr["as_set_hz"].is_null() || !cr["classic_hz"].is_null() || !cr["fd_hz"].is_null()) {
     std::string frames;
-    for (const auto& n : cr["control_frames"]) frames += (frames.empty() ? "" : ", ") + n.get<std::string>();
-    o += fmt::format("highest control rate (control frames {}; now {} Hz): {} Hz as the DBC has them, classic {} Hz, FD{} {} Hz\n", frames,
-                     num(cr["control_rate_hz"], "{:.2f}"), num(cr["as_set_hz"], "{:.2f}"), num(cr["classic_hz"], "{:.2f}"),
-                     cr["fd_brs"].get<bool>() ? fmt::format(" (data phase {:.0f} bit/s)", cr["fd_data_bitrate"].get<double>()) : std::string(" (no BRS)"),
-                     num(cr["fd_hz"], "{:.2f}"));
+    for (const auto& n : cr["control_frames"])
+      frames += (frames.empty() ? "" : ", ") + n.get<std::string>();
+    o += fmt::format(
+        "highest control rate (control frames {}; now {} Hz): {} Hz as the DBC has them, classic "
+        "{} Hz, FD{} {} Hz\n",
+        frames, num(cr["control_rate_hz"], "{:.2f}"), num(cr["as_set_hz"], "{:.2f}"),
+        num(cr["classic_hz"], "{:.2f}"),
+        cr["fd_brs"].get<bool>()
+            ? fmt::format(" (data phase {:.0f} bit/s)", cr["fd_data_bitrate"].get<double>())
+            : std::string(" (no BRS)"),
+        num(cr["fd_hz"], "{:.2f}"));
   } else if (!cr["note"].get<std::string>().empty()) {
     o += "highest control rate: " + cr["note"].get<std::string>() + "\n";
   }
   for (const auto& e : r["excluded"])
-    o += fmt::format("excluded {} {}: {}\n", e["id"].get<std::string>(), e["name"].get<std::string>(), e["reason"].get<std::string>());
+    o += fmt::format("excluded {} {}: {}\n", e["id"].get<std::string>(),
+                     e["name"].get<std::string>(), e["reason"].get<std::string>());
   if (!r["flags"].empty()) {
     o += fmt::format("\n{} observation(s) beyond the model's bound:\n", r["flags"].size());
     for (const auto& f : r["flags"]) {
-      o += fmt::format("  {} {}: {}", f["id"].get<std::string>(), f["name"].get<std::string>(), f["what"].get<std::string>());
-      if (!f["observed_us"].is_null()) o += fmt::format(": observed {:.1f} us, bound {}", f["observed_us"].get<double>(), num(f["bound_us"]));
+      o += fmt::format("  {} {}: {}", f["id"].get<std::string>(), f["name"].get<std::string>(),
+                       f["what"].get<std::string>());
+      if (!f["observed_us"].is_null())
+        o += fmt::format(": observed {:.1f} us, bound {}", f["observed_us"].get<double>(),
+                         num(f["bound_us"]));
       o += "\n    why: " + f["explanation"].get<std::string>() + "\n";
     }
   }

@@ -189,7 +189,9 @@ class Axis {
 
   // The caller's watchdog saw no cycle trigger (SYNC) for far longer than N periods: the data
   // can no longer be current, whatever the E2E windows last said. Safe state at once.
-  constexpr void time_base_lost() noexcept { apply(supervisor_.time_base_lost(), sensor_.latest()); }
+  constexpr void time_base_lost() noexcept {
+    apply(supervisor_.time_base_lost(), sensor_.latest());
+  }
 
   // The heartbeat frame (sent by the caller at its own rate).
   constexpr void make_status(protocol::Payload& out) noexcept {
@@ -198,8 +200,9 @@ class Axis {
     status_counter_ = static_cast<std::uint8_t>((status_counter_ + 1u) % protocol::kCounterModulo);
     m.state = state();
     m.fault_code = static_cast<std::uint16_t>(fault());
-    m.overruns = static_cast<std::uint16_t>(
-        overruns_ > protocol::StatusMsg::kOverrunsMax ? protocol::StatusMsg::kOverrunsMax : overruns_);
+    m.overruns = static_cast<std::uint16_t>(overruns_ > protocol::StatusMsg::kOverrunsMax
+                                                ? protocol::StatusMsg::kOverrunsMax
+                                                : overruns_);
     m.cycle_counter = cycle_counter_;
     const std::uint32_t errs = counters_.crc_errors + counters_.wrong_length;
     m.rx_errors = static_cast<std::uint16_t>(errs > 0xFFFFu ? 0xFFFFu : errs);
@@ -232,19 +235,14 @@ class Axis {
   // kRecover come only with a usable one).
   constexpr void apply(Supervisor::Action a, const protocol::SensorMsg& sample) noexcept {
     switch (a) {
-      case Supervisor::Action::kNone:
-        break;
+      case Supervisor::Action::kNone: break;
       case Supervisor::Action::kSafeState:
         ctrl_.disable();  // null command from now on, internal model frozen
         last_u_ = Value{};
         ++counters_.safe_state_entries;
         break;
-      case Supervisor::Action::kStop:
-        ctrl_.disable();
-        break;
-      case Supervisor::Action::kRecover:
-        ++counters_.recoveries;
-        [[fallthrough]];
+      case Supervisor::Action::kStop: ctrl_.disable(); break;
+      case Supervisor::Action::kRecover: ++counters_.recoveries; [[fallthrough]];
       case Supervisor::Action::kStart: {
         Value x[kN];
         to_values(sample, x);
@@ -258,7 +256,8 @@ class Axis {
     using protocol::E2ECheck;
     if (c == E2ECheck::kNoNewData) ++counters_.no_new_data;
     if (c == E2ECheck::kRepeated) ++counters_.sensor_repeated;
-    if (c == E2ECheck::kOkSomeLost || c == E2ECheck::kWrongSequence) counters_.sensor_lost += sensor_.lost();
+    if (c == E2ECheck::kOkSomeLost || c == E2ECheck::kWrongSequence)
+      counters_.sensor_lost += sensor_.lost();
   }
 
   constexpr bool count(protocol::DecodeError e) noexcept {

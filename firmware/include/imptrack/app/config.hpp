@@ -35,7 +35,7 @@ struct SupervisorConfig {
 
 struct AxisCounters {
   std::uint32_t cycles = 0;
-  std::uint32_t sensor_ok = 0;        // SENSOR frames that passed length + CRC
+  std::uint32_t sensor_ok = 0;  // SENSOR frames that passed length + CRC
   std::uint32_t reference_ok = 0;
   std::uint32_t commands = 0;
   std::uint32_t crc_errors = 0;       // CRC mismatch on a known ID: corrupted, dropped

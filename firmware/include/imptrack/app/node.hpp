@@ -26,7 +26,8 @@
 //
 // Execution context. A Node is not thread-safe and not reentrant: every entry (start, on_frame,
 // on_rx_error, on_timeout, next_deadline_ns, poll, run) is called from one context at a time.
-//   run(stop)   blocking (start() + serve(stop)): the whole life of the node in one loop (a thread of the SIL program,
+//   run(stop)   blocking (start() + serve(stop)): the whole life of the node in one loop (a thread
+//   of the SIL program,
 //               or a board's main loop). It blocks only inside port.receive() (at most
 //               max_wait_ns, so `stop` is seen at that rate) and clock.sleep_until() (timer mode,
 //               one period at most).
@@ -74,13 +75,13 @@ inline constexpr std::uint8_t kAllNodeModes = 0x0F;
 
 struct NodeConfig {
   NodeMode mode = NodeMode::kLockstep;
-  std::int64_t period_ns = 1'000'000;            // control period (sensor sync, timer)
-  std::int64_t sensor_timeout_ns = 1'500'000;    // sensor sync: watchdog after the last SENSOR
-  std::int64_t sync_timeout_ns = 500'000'000;    // sync frame: no SYNC this long = master lost
-  std::int64_t idle_timeout_ns = 30'000'000'000; // run(): end when no frame arrived this long
-  std::int64_t duration_ns = 0;                  // run(), sensor sync / timer: end after (0: never)
-  std::uint32_t status_every = 100;              // cycles per STATUS heartbeat (0: none)
-  std::int64_t max_wait_ns = 100'000'000;        // run(): longest blocking receive (stop latency)
+  std::int64_t period_ns = 1'000'000;             // control period (sensor sync, timer)
+  std::int64_t sensor_timeout_ns = 1'500'000;     // sensor sync: watchdog after the last SENSOR
+  std::int64_t sync_timeout_ns = 500'000'000;     // sync frame: no SYNC this long = master lost
+  std::int64_t idle_timeout_ns = 30'000'000'000;  // run(): end when no frame arrived this long
+  std::int64_t duration_ns = 0;            // run(), sensor sync / timer: end after (0: never)
+  std::uint32_t status_every = 100;        // cycles per STATUS heartbeat (0: none)
+  std::int64_t max_wait_ns = 100'000'000;  // run(): longest blocking receive (stop latency)
 };
 
 // Why run() returned, or kRunning from an entry that keeps the node going.
@@ -253,8 +254,8 @@ class Node {
   // Blocking: start(), then the mode's loop until stop() returns true, the bus has been silent
   // for idle_timeout_ns, duration_ns has passed (sensor sync, timer) or the interface is gone.
   template <class StopFn>
-    requires std::invocable<StopFn&>
-  NodeExit run(StopFn&& stop) noexcept {
+  requires std::invocable<StopFn&> NodeExit run(StopFn&& stop)
+  noexcept {
     start();
     return serve(stop);
   }
@@ -262,10 +263,9 @@ class Node {
   // The loop of run() on a node already started (a caller that reports readiness between the
   // boot-up STATUS and the first wait).
   template <class StopFn>
-    requires std::invocable<StopFn&>
-  NodeExit serve(StopFn&& stop) noexcept {
-    const bool timed = cfg_.duration_ns > 0 &&
-                       (is(NodeMode::kSensorSync) || is(NodeMode::kTimer));
+  requires std::invocable<StopFn&> NodeExit serve(StopFn&& stop)
+  noexcept {
+    const bool timed = cfg_.duration_ns > 0 && (is(NodeMode::kSensorSync) || is(NodeMode::kTimer));
     const std::int64_t end_ns = timed ? clock_.monotonic_ns() + cfg_.duration_ns : kNever;
     if (is(NodeMode::kTimer)) {
       for (;;) {

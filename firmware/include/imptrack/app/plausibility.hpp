@@ -69,7 +69,8 @@ class Plausibility {
     return v < 0 ? (v == -2147483647 - 1 ? 2147483647 : -v) : v;
   }
 
-  constexpr bool in_range_and_rate(const protocol::SensorMsg& s, std::int32_t steps) const noexcept {
+  constexpr bool in_range_and_rate(const protocol::SensorMsg& s,
+                                   std::int32_t steps) const noexcept {
     if (abs32(s.position) > pos_limit_ || abs32(s.velocity) > vel_limit_ ||
         abs32(s.pressure) > pres_limit_) {
       return false;

@@ -45,8 +45,10 @@ enum class Keep : std::uint8_t { kLostSamples, kLastGood };
 }
 
 // Field by field: a struct copy is a 9-byte memcpy call on ARMv6-M (~60 instructions).
-constexpr void copy_fields(const protocol::ReferenceMsg& from, protocol::ReferenceMsg& to) noexcept {
-  static_assert(sizeof(protocol::ReferenceMsg) == 12, "a field was added to ReferenceMsg: copy it here");
+constexpr void copy_fields(const protocol::ReferenceMsg& from,
+                           protocol::ReferenceMsg& to) noexcept {
+  static_assert(sizeof(protocol::ReferenceMsg) == 12,
+                "a field was added to ReferenceMsg: copy it here");
   to.counter = from.counter;
   to.position_ref = from.position_ref;
   to.enable_request = from.enable_request;
@@ -96,21 +98,15 @@ class Receiver {
 
   // Keep::kLostSamples: frames lost before the latest one, set by the last OK_SOME_LOST or
   // WRONG_SEQUENCE result.
-  [[nodiscard]] constexpr std::uint8_t lost() const noexcept
-    requires(kKeep == Keep::kLostSamples)
-  {
+  [[nodiscard]] constexpr std::uint8_t lost() const noexcept requires(kKeep == Keep::kLostSamples) {
     return lost_;
   }
 
   // Keep::kLastGood: the message in force, and whether there has been one.
-  [[nodiscard]] constexpr const Msg& held() const noexcept
-    requires(kKeep == Keep::kLastGood)
-  {
+  [[nodiscard]] constexpr const Msg& held() const noexcept requires(kKeep == Keep::kLastGood) {
     return held_;
   }
-  [[nodiscard]] constexpr bool has_held() const noexcept
-    requires(kKeep == Keep::kLastGood)
-  {
+  [[nodiscard]] constexpr bool has_held() const noexcept requires(kKeep == Keep::kLastGood) {
     return has_held_;
   }
 

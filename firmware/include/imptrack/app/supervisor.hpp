@@ -90,7 +90,8 @@ class Supervisor {
   static constexpr Transition transition(State s, FaultCode fault, const Guards& g) noexcept {
     switch (s) {
       case State::kRunning:
-        if (g.implausible) return {State::kFault, Action::kSafeState, FaultCode::kSensorImplausible};
+        if (g.implausible)
+          return {State::kFault, Action::kSafeState, FaultCode::kSensorImplausible};
         if (g.timed_out) {
           return {State::kFault, Action::kSafeState,
                   g.sensor_valid ? FaultCode::kReferenceTimeout : FaultCode::kSensorTimeout};
@@ -119,8 +120,10 @@ class Supervisor {
 
   // One cycle: updates the runs and the enable edge, takes the transition, returns its action.
   constexpr Action update(const Inputs& in) noexcept {
-    invalid_run_ = in.usable ? 0 : static_cast<std::uint8_t>(invalid_run_ < 255 ? invalid_run_ + 1 : 255);
-    valid_run_ = in.usable ? static_cast<std::uint16_t>(valid_run_ < 65535 ? valid_run_ + 1 : 65535) : 0;
+    invalid_run_ =
+        in.usable ? 0 : static_cast<std::uint8_t>(invalid_run_ < 255 ? invalid_run_ + 1 : 255);
+    valid_run_ =
+        in.usable ? static_cast<std::uint16_t>(valid_run_ < 65535 ? valid_run_ + 1 : 65535) : 0;
     const bool enable_now = in.has_reference && in.enable_request;
     Guards g;
     g.implausible = in.implausible;

@@ -60,11 +60,11 @@ constexpr const char* to_string(E2EState s) noexcept {
 }
 
 struct E2EConfig {
-  std::uint8_t max_delta = 2;          // counter jumps up to this are OK_SOME_LOST
-  std::uint8_t window = 4;             // results kept, 1..16
+  std::uint8_t max_delta = 2;  // counter jumps up to this are OK_SOME_LOST
+  std::uint8_t window = 4;     // results kept, 1..16
   std::uint8_t min_ok_init = 2;
   std::uint8_t max_error_init = 0;
-  std::uint8_t max_error_valid = 1;    // one bad cycle in the window is tolerated
+  std::uint8_t max_error_valid = 1;  // one bad cycle in the window is tolerated
   std::uint8_t min_ok_invalid = 3;
   std::uint8_t max_error_invalid = 0;
 
@@ -88,8 +88,8 @@ class E2EReceiver {
       } else if (!have_last_) {
         r = E2ECheck::kOk;
       } else {
-        const auto delta = static_cast<std::uint8_t>((counter - last_counter_ + kCounterModulo) %
-                                                     kCounterModulo);
+        const auto delta =
+            static_cast<std::uint8_t>((counter - last_counter_ + kCounterModulo) % kCounterModulo);
         if (delta == 0) {
           r = E2ECheck::kRepeated;
         } else if (delta == 1) {
@@ -132,8 +132,8 @@ class E2EReceiver {
     if (count_ < cfg_.window) ++count_;
     const std::uint16_t mask =
         static_cast<std::uint16_t>(cfg_.window >= 16 ? 0xFFFFu : ((1u << cfg_.window) - 1u));
-    const std::uint16_t held = static_cast<std::uint16_t>(
-        count_ >= 16 ? 0xFFFFu : ((1u << count_) - 1u));
+    const std::uint16_t held =
+        static_cast<std::uint16_t>(count_ >= 16 ? 0xFFFFu : ((1u << count_) - 1u));
     const auto bits = static_cast<std::uint16_t>(history_ & mask & held);
     ok_ = popcount16(bits);
     err_ = static_cast<std::uint8_t>(count_ - ok_);

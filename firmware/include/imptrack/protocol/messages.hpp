@@ -83,9 +83,9 @@ struct ReferenceMsg {
 struct SensorMsg {
   static constexpr std::uint32_t kId = 0x101;
   static constexpr std::uint16_t kDataId = 0x0101;
-  static constexpr Signal kPosition{12, 22, 1e-7};  // m,   +-0.2097 m
-  static constexpr Signal kVelocity{34, 13, 2e-4};  // m/s, +-0.8192 m/s
-  static constexpr Signal kPressure{47, 17, 250.0}; // Pa,  +-16.38 MPa
+  static constexpr Signal kPosition{12, 22, 1e-7};   // m,   +-0.2097 m
+  static constexpr Signal kVelocity{34, 13, 2e-4};   // m/s, +-0.8192 m/s
+  static constexpr Signal kPressure{47, 17, 250.0};  // Pa,  +-16.38 MPa
 
   std::uint8_t counter = 0;
   std::int32_t position = 0;
@@ -135,7 +135,8 @@ struct CommandMsg {
   }
   static constexpr void unpack(std::uint64_t w, CommandMsg& m) noexcept {
     m.sensor_counter = static_cast<std::uint8_t>(get_unsigned(w, kSensorCounterStart, 4));
-    m.valve_voltage = static_cast<std::int32_t>(get_signed(w, kValveVoltage.start, kValveVoltage.len));
+    m.valve_voltage =
+        static_cast<std::int32_t>(get_signed(w, kValveVoltage.start, kValveVoltage.len));
     m.im_contribution =
         static_cast<std::int32_t>(get_signed(w, kImContribution.start, kImContribution.len));
     m.state = static_cast<ControllerState>(get_unsigned(w, kStateStart, 4));

@@ -37,11 +37,11 @@ inline constexpr std::uint32_t kAll = 0x1FFFFFFFu;
 
 // A classic CAN frame (FD may be added later as a separate type with len up to 64).
 struct CanFrame {
-  std::uint32_t id = 0;     // 11-bit (extended == false) or 29-bit identifier; error class if error
-  bool extended = false;    // 29-bit identifier
-  bool rtr = false;         // remote transmission request (no data)
-  bool error = false;       // error frame reported by the controller/driver (receive only)
-  std::uint8_t len = 0;     // payload length 0..8 (the DLC of classic CAN)
+  std::uint32_t id = 0;   // 11-bit (extended == false) or 29-bit identifier; error class if error
+  bool extended = false;  // 29-bit identifier
+  bool rtr = false;       // remote transmission request (no data)
+  bool error = false;     // error frame reported by the controller/driver (receive only)
+  std::uint8_t len = 0;   // payload length 0..8 (the DLC of classic CAN)
   std::array<std::uint8_t, 8> data{};
 };
 
@@ -65,18 +65,18 @@ constexpr bool is_valid_tx(const CanFrame& f) noexcept {
 // Error values. Every failure keeps the errno that caused it (0 if none) and the operation.
 enum class Errc : std::uint8_t {
   kOk = 0,
-  kTimeout,           // nothing arrived before the timeout/deadline (not an error of the bus)
-  kInvalidArgument,   // bad interface name, invalid frame to send, bad config
-  kNoSuchInterface,   // the named interface does not exist (ENODEV)
-  kNotCanInterface,   // the interface exists but is not a CAN interface
-  kInterfaceDown,     // the interface is (or went) down (ENETDOWN)
-  kNotSupported,      // the kernel has no CAN (AF_CAN/CAN_RAW unavailable): use sil/bus/with-vcan
-  kPermission,        // EPERM/EACCES
-  kBufferFull,        // send still failing with ENOBUFS/EAGAIN after the bounded retries
-  kBadFrame,          // received a frame with a wrong size or length field (counted, dropped)
-  kNotOpen,           // operation on a closed port
-  kInterrupted,       // a signal interrupted a wait and the caller asked not to retry
-  kSystem,            // any other failing syscall: see sys_errno and op
+  kTimeout,          // nothing arrived before the timeout/deadline (not an error of the bus)
+  kInvalidArgument,  // bad interface name, invalid frame to send, bad config
+  kNoSuchInterface,  // the named interface does not exist (ENODEV)
+  kNotCanInterface,  // the interface exists but is not a CAN interface
+  kInterfaceDown,    // the interface is (or went) down (ENETDOWN)
+  kNotSupported,     // the kernel has no CAN (AF_CAN/CAN_RAW unavailable): use sil/bus/with-vcan
+  kPermission,       // EPERM/EACCES
+  kBufferFull,       // send still failing with ENOBUFS/EAGAIN after the bounded retries
+  kBadFrame,         // received a frame with a wrong size or length field (counted, dropped)
+  kNotOpen,          // operation on a closed port
+  kInterrupted,      // a signal interrupted a wait and the caller asked not to retry
+  kSystem,           // any other failing syscall: see sys_errno and op
 };
 
 constexpr const char* to_string(Errc e) noexcept {
@@ -143,14 +143,14 @@ constexpr bool filter_matches(const CanFilter& f, const CanFrame& frame) noexcep
 
 // Counters kept by every backend (monotonic since open).
 struct CanStats {
-  std::uint64_t tx_frames = 0;       // frames handed to the kernel/bus
-  std::uint64_t tx_retries = 0;      // ENOBUFS/EAGAIN retries
-  std::uint64_t tx_failed = 0;       // sends given up after the bounded retries (kBufferFull)
-  std::uint64_t rx_frames = 0;       // data frames received (error frames not included)
+  std::uint64_t tx_frames = 0;   // frames handed to the kernel/bus
+  std::uint64_t tx_retries = 0;  // ENOBUFS/EAGAIN retries
+  std::uint64_t tx_failed = 0;   // sends given up after the bounded retries (kBufferFull)
+  std::uint64_t rx_frames = 0;   // data frames received (error frames not included)
   std::uint64_t rx_error_frames = 0;
-  std::uint64_t rx_bad_frames = 0;   // wrong size / length field: dropped
-  std::uint32_t rx_kernel_drops = 0; // latest SO_RXQ_OVFL value (cumulative kernel drops)
-  std::uint64_t rx_interface_down = 0; // ENETDOWN seen on receive or send
+  std::uint64_t rx_bad_frames = 0;      // wrong size / length field: dropped
+  std::uint32_t rx_kernel_drops = 0;    // latest SO_RXQ_OVFL value (cumulative kernel drops)
+  std::uint64_t rx_interface_down = 0;  // ENETDOWN seen on receive or send
 };
 
 inline constexpr std::size_t kMaxFilters = 16;
@@ -161,12 +161,12 @@ struct CanConfig {
   const CanFilter* filters = nullptr;  // optional, up to kMaxFilters
   std::size_t filter_count = 0;
   std::uint32_t error_mask = can_err::kAll;  // error classes to receive (0: no error frames)
-  bool receive_own = false;   // CAN_RAW_RECV_OWN_MSGS
-  bool loopback = true;       // CAN_RAW_LOOPBACK (other sockets on this host see our frames)
-  bool require_up = true;     // open fails with kInterfaceDown if the interface is down
-  int rcvbuf_bytes = 0;       // SO_RCVBUF (0: kernel default)
-  int sndbuf_bytes = 0;       // SO_SNDBUF (0: kernel default)
-  unsigned send_retries = 20;          // bounded retries on ENOBUFS/EAGAIN
+  bool receive_own = false;                  // CAN_RAW_RECV_OWN_MSGS
+  bool loopback = true;        // CAN_RAW_LOOPBACK (other sockets on this host see our frames)
+  bool require_up = true;      // open fails with kInterfaceDown if the interface is down
+  int rcvbuf_bytes = 0;        // SO_RCVBUF (0: kernel default)
+  int sndbuf_bytes = 0;        // SO_SNDBUF (0: kernel default)
+  unsigned send_retries = 20;  // bounded retries on ENOBUFS/EAGAIN
   std::int64_t send_retry_wait_ns = 100'000;  // wait between retries (poll POLLOUT / sleep)
 };
 

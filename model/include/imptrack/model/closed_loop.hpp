@@ -22,13 +22,13 @@ namespace imptrack::model {
 struct LoopSpec {
   Q q = kQNominal;
   double rate_hz = 1000.0;
-  int delay_samples = 1;         // 0: u[k] acts over [kT, (k+1)T); 1: over [(k+1)T, (k+2)T)
+  int delay_samples = 1;  // 0: u[k] acts over [kT, (k+1)T); 1: over [(k+1)T, (k+2)T)
   double duration_s = 60.0;
-  double ref_amplitude = 0.02;   // m
-  double ref_omega = 0.2;        // rad/s
+  double ref_amplitude = 0.02;  // m
+  double ref_omega = 0.2;       // rad/s
   SineDisturbance disturbance{};
-  double window_s = 10.0;        // error statistics over the last window_s seconds
-  bool record = false;           // keep the trajectories
+  double window_s = 10.0;  // error statistics over the last window_s seconds
+  bool record = false;     // keep the trajectories
   // Pass the measurements, the reference and the command through the bus codec's resolution
   // (imptrack/protocol/messages.hpp), as the SIL does: the quantisation budget of the protocol.
   bool bus_quantisation = false;

@@ -42,10 +42,10 @@ class DiscretePlant {
   Eigen::MatrixXd phi_;    // exp of [[A, D w_row], [0, S]] T
   Eigen::VectorXd gamma_;  // ZOH input column
   Eigen::RowVectorXd c_;
-  Eigen::VectorXd x_;      // plant state
-  Eigen::VectorXd z_;      // exosystem state
-  Eigen::VectorXd xz_;     // scratch [x; z]
-  Eigen::VectorXd next_;   // scratch: the next [x; z], so a step allocates nothing
+  Eigen::VectorXd x_;     // plant state
+  Eigen::VectorXd z_;     // exosystem state
+  Eigen::VectorXd xz_;    // scratch [x; z]
+  Eigen::VectorXd next_;  // scratch: the next [x; z], so a step allocates nothing
   SineDisturbance w_;
   double t_s_;
   long k_ = 0;

@@ -1,8 +1,8 @@
 // Data files of the host tools (design specs, plot scripts) are found relative to the running
-// executable, <exe dir>/IMPTRACK_DATA_REL/<name>: installed, that is <prefix>/bin/../share/imptrack;
-// in the build tree CMake links the same layout beside each tool (imptrack_tool_data in
-// tools/cmake/ImptrackInstall.cmake). No path is compiled in, so an installed tree needs no source
-// or build tree and can be moved.
+// executable, <exe dir>/IMPTRACK_DATA_REL/<name>: installed, that is
+// <prefix>/bin/../share/imptrack; in the build tree CMake links the same layout beside each tool
+// (imptrack_tool_data in tools/cmake/ImptrackInstall.cmake). No path is compiled in, so an
+// installed tree needs no source or build tree and can be moved.
 #pragma once
 
 #include <filesystem>

@@ -33,19 +33,20 @@ struct CounterSpec {
 };
 
 struct AnalyzerConfig {
-  std::uint32_t sensor_key = 0x101;   // Frame::key(): ID | kCanEffFlag for 29-bit IDs
+  std::uint32_t sensor_key = 0x101;  // Frame::key(): ID | kCanEffFlag for 29-bit IDs
   std::uint32_t command_key = 0x180;
-  const Dbc* dbc = nullptr;           // optional; counters are then looked up by signal name
-  std::string alive_counter_signal = "AliveCounter";    // per-ID loss/duplicate/reorder counter
-  std::string command_counter_signal = "SensorCounter"; // in the command frame: echoed sensor counter
-  CounterSpec default_alive{"bits", 8, 4, ByteOrder::intel};      // used without a DBC
-  CounterSpec default_echo{"bits", 12, 4, ByteOrder::intel};      // used without a DBC
-  std::optional<double> budget_us;                    // sensor-to-command deadline
+  const Dbc* dbc = nullptr;  // optional; counters are then looked up by signal name
+  std::string alive_counter_signal = "AliveCounter";  // per-ID loss/duplicate/reorder counter
+  std::string command_counter_signal =
+      "SensorCounter";  // in the command frame: echoed sensor counter
+  CounterSpec default_alive{"bits", 8, 4, ByteOrder::intel};  // used without a DBC
+  CounterSpec default_echo{"bits", 12, 4, ByteOrder::intel};  // used without a DBC
+  std::optional<double> budget_us;                            // sensor-to-command deadline
   std::map<std::uint32_t, double> nominal_period_us;  // per key; otherwise inferred (median)
   BusConfig bus;
-  double headroom = 0.70;                             // fraction of the bus usable
-  std::string interface;                              // only this interface ("" = all)
-  std::size_t max_listed = 20;                        // malformed lines / gaps / worst latencies kept
+  double headroom = 0.70;       // fraction of the bus usable
+  std::string interface;        // only this interface ("" = all)
+  std::size_t max_listed = 20;  // malformed lines / gaps / worst latencies kept
   // Busiest-window bus load: the window lengths in seconds (1 s always, plus --window).
   std::vector<double> load_windows_s{1.0};
 };
@@ -125,7 +126,7 @@ class Analyzer {
   std::uint64_t remote_frames_ = 0, fd_frames_ = 0, extended_frames_ = 0, filtered_ = 0;
   std::int64_t first_ns_ = 0, last_ns_ = 0, prev_ns_ = 0;
   std::uint64_t inversions_ = 0;
-  std::int64_t max_step_back_ns_ = 0;   // largest step back of a timestamp
+  std::int64_t max_step_back_ns_ = 0;  // largest step back of a timestamp
   std::uint64_t max_step_back_line_ = 0;
   std::uint64_t fd_brs_frames_ = 0, first_fd_brs_line_ = 0;
   std::uint32_t first_fd_brs_key_ = 0;

@@ -44,14 +44,14 @@ namespace imptrack::timing {
 
 struct FrameBits {
   unsigned arbitration = 0;  // bits at the nominal (arbitration) rate, IFS included
-  unsigned data = 0;         // CAN FD: ESI .. CRC delimiter (at the data rate if BRS is set); 0 classic
-  unsigned stuff = 0;        // dynamic stuff bits included above (exact) or assumed (worst)
+  unsigned data = 0;   // CAN FD: ESI .. CRC delimiter (at the data rate if BRS is set); 0 classic
+  unsigned stuff = 0;  // dynamic stuff bits included above (exact) or assumed (worst)
   [[nodiscard]] unsigned total() const { return arbitration + data; }
 };
 
 struct BusConfig {
-  double bitrate = 500'000.0;      // nominal / arbitration bit rate, bit/s
-  double data_bitrate = 0.0;       // CAN FD data-phase rate, bit/s; 0 = same as bitrate
+  double bitrate = 500'000.0;  // nominal / arbitration bit rate, bit/s
+  double data_bitrate = 0.0;   // CAN FD data-phase rate, bit/s; 0 = same as bitrate
   [[nodiscard]] double data_rate() const { return data_bitrate > 0.0 ? data_bitrate : bitrate; }
 };
 

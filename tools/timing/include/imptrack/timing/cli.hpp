@@ -16,8 +16,9 @@ class App;
 namespace imptrack::timing::cli {
 
 inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailed = 1;  // the run failed (read/write error, plot failed) or a requirement was missed
-inline constexpr int kExitUsage = 2;   // bad usage or bad input
+inline constexpr int kExitFailed =
+    1;  // the run failed (read/write error, plot failed) or a requirement was missed
+inline constexpr int kExitUsage = 2;  // bad usage or bad input
 
 // The exit-code paragraph of every --help.
 std::string exit_status_help();
@@ -32,11 +33,13 @@ struct UsageError : std::runtime_error {
 int parse_args(CLI::App& app, int argc, char** argv);
 
 enum class Bound { open, closed };
-// A finite decimal number in [lo, hi] (or (lo, hi] etc.); NaN, inf, trailing characters are refused.
-double parse_number(std::string_view option, std::string_view text, double lo, Bound lo_bound, double hi, Bound hi_bound,
-                    std::string_view unit = "");
+// A finite decimal number in [lo, hi] (or (lo, hi] etc.); NaN, inf, trailing characters are
+// refused.
+double parse_number(std::string_view option, std::string_view text, double lo, Bound lo_bound,
+                    double hi, Bound hi_bound, std::string_view unit = "");
 // An integer count in [lo, hi].
-std::uint64_t parse_count(std::string_view option, std::string_view text, std::uint64_t lo, std::uint64_t hi);
+std::uint64_t parse_count(std::string_view option, std::string_view text, std::uint64_t lo,
+                          std::uint64_t hi);
 // A bit rate: "500k", "1M", "250000", "2.5M", within kMinBitrate..kMaxBitrate (busload.hpp).
 double parse_bitrate_option(std::string_view option, std::string_view text);
 // A CAN ID ("0x101", "101", "18FF0001x"): see parse_id_key (analyzer.hpp).
@@ -45,8 +48,8 @@ std::uint32_t parse_id_option(std::string_view option, std::string_view text);
 // Runs `/usr/bin/python3 SCRIPT JSON PNG` (a plot script) and returns its exit status, -1 if it
 // could not run or died of a signal. `env_override` names an environment variable that, when set,
 // replaces `script` (a user's own plot script).
-int run_plot_script(const char* env_override, const std::string& script, const std::string& json_path,
-                    const std::string& png_path);
+int run_plot_script(const char* env_override, const std::string& script,
+                    const std::string& json_path, const std::string& png_path);
 
 // An output path must be creatable: not a directory, not an existing non-regular file (a device,
 // a FIFO), in an existing, writable directory. Checked before the work starts.
@@ -77,7 +80,8 @@ class PendingFile {
 // `plot_path` (if not empty; drawn by run_plot_script from the temporary JSON), each under a
 // temporary name until both are complete. Returns kExitOk, or kExitFailed with the reason on
 // stderr after "<program>: ".
-int write_outputs(std::string_view program, const std::string& json_text, const std::string& json_path,
-                  const std::string& plot_path, const char* plot_env_override, const std::string& plot_script);
+int write_outputs(std::string_view program, const std::string& json_text,
+                  const std::string& json_path, const std::string& plot_path,
+                  const char* plot_env_override, const std::string& plot_script);
 
 }  // namespace imptrack::timing::cli

@@ -18,8 +18,9 @@ enum class ByteOrder { intel, motorola };
 
 struct Signal {
   std::string name;
-  unsigned start_bit = 0;  // DBC numbering: Intel = LSB position, Motorola = MSB position (sawtooth)
-  unsigned length = 1;     // 1..64
+  unsigned start_bit =
+      0;                // DBC numbering: Intel = LSB position, Motorola = MSB position (sawtooth)
+  unsigned length = 1;  // 1..64
   ByteOrder order = ByteOrder::intel;
   bool is_signed = false;
   double factor = 1.0;
@@ -42,8 +43,8 @@ struct Signal {
 };
 
 struct Message {
-  std::uint32_t id = 0;  // without the extended flag
-  bool extended = false; // DBC: bit 31 of the BO_ identifier
+  std::uint32_t id = 0;   // without the extended flag
+  bool extended = false;  // DBC: bit 31 of the BO_ identifier
   std::string name;
   unsigned dlc = 0;
   std::string sender;

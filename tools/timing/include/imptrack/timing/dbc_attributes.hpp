@@ -51,7 +51,8 @@ struct DbcAttributes {
   std::vector<DbcError> errors;
 
   // The BA_ assignment for message `key` (Message::key()), else the BA_DEF_DEF_ default, else none.
-  [[nodiscard]] std::optional<AttrValue> message_value(std::string_view name, std::uint32_t key) const;
+  [[nodiscard]] std::optional<AttrValue> message_value(std::string_view name,
+                                                       std::uint32_t key) const;
   // True if `key` has its own BA_ assignment (not only the default).
   [[nodiscard]] bool message_assigned(std::string_view name, std::uint32_t key) const;
 };

@@ -24,8 +24,8 @@ namespace imptrack::timing {
 
 class LogHistogram {
  public:
-  static constexpr int kSubBits = 10;                   // 1024 sub-buckets per power of two
-  static constexpr std::int64_t kExactBelow = 2048;     // 2^(kSubBits+1)
+  static constexpr int kSubBits = 10;                // 1024 sub-buckets per power of two
+  static constexpr std::int64_t kExactBelow = 2048;  // 2^(kSubBits+1)
 
   void add(std::int64_t v, std::uint64_t n = 1);  // negative values are counted as 0
   [[nodiscard]] std::uint64_t count() const { return count_; }
@@ -36,7 +36,8 @@ class LogHistogram {
   [[nodiscard]] double quantile(double q) const;
   // Visits non-empty buckets in increasing order: lower bound (inclusive), width, count, and the
   // mean of the samples in the bucket.
-  void for_each(const std::function<void(std::int64_t lo, std::int64_t width, std::uint64_t n, double mean)>& f) const;
+  void for_each(const std::function<void(std::int64_t lo, std::int64_t width, std::uint64_t n,
+                                         double mean)>& f) const;
   // Samples strictly above `threshold` (the bucket mean decides for the straddling bucket).
   [[nodiscard]] std::uint64_t count_above(double threshold) const;
 
@@ -68,7 +69,9 @@ class RunningStats {
   [[nodiscard]] std::uint64_t count() const { return n_; }
   [[nodiscard]] double mean() const { return n_ ? mean_ : 0.0; }
   // Population standard deviation (divides by N), as for a complete record.
-  [[nodiscard]] double stddev() const { return n_ > 1 ? std::sqrt(m2_ / static_cast<double>(n_)) : 0.0; }
+  [[nodiscard]] double stddev() const {
+    return n_ > 1 ? std::sqrt(m2_ / static_cast<double>(n_)) : 0.0;
+  }
   [[nodiscard]] double min() const { return n_ ? min_ : 0.0; }
   [[nodiscard]] double max() const { return n_ ? max_ : 0.0; }
 

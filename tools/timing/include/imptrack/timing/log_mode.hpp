@@ -26,12 +26,12 @@ std::string_view mode_name(LogMode m);
 std::optional<LogMode> parse_log_mode(std::string_view s);
 
 struct ModeHints {
-  std::optional<LogMode> given;               // --mode
-  std::uint32_t sensor_key = 0x101;           // the frame that starts a plant step
+  std::optional<LogMode> given;      // --mode
+  std::uint32_t sensor_key = 0x101;  // the frame that starts a plant step
   std::uint32_t command_key = 0x180;
-  std::optional<std::uint32_t> sync_key;      // SYNC frame (bus-paced), e.g. from the DBC
-  std::optional<double> control_period_us;    // plant-time control period (DBC or --control-rate)
-  std::string control_period_source;          // where it came from, for the report
+  std::optional<std::uint32_t> sync_key;    // SYNC frame (bus-paced), e.g. from the DBC
+  std::optional<double> control_period_us;  // plant-time control period (DBC or --control-rate)
+  std::string control_period_source;        // where it came from, for the report
 };
 
 // The "mode" section from an Analyzer report: {"mode", "source": "given"|"detected",

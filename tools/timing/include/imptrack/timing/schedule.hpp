@@ -9,10 +9,10 @@
 // (worst-case bit stuffing, busload.hpp's worst_frame_bits, 3-bit intermission included).
 //
 //   B_m   = max { C_k : k of lower priority }                                        (blocking)
-//   t_m   = B_m + E_m(t_m) + sum_{k in hep(m)} ceil((t_m + J_k) / T_k) C_k     (level-m busy period)
-//   Q_m   = ceil((t_m + J_m) / T_m)                                  (instances in the busy period)
-//   w_m(q)= B_m + q C_m + E_m(w_m(q) + C_m) + sum_{k in hp(m)} ceil((w_m(q) + J_k + tau_bit) / T_k) C_k
-//   R_m   = max_{q = 0 .. Q_m - 1} ( J_m + w_m(q) - q T_m + C_m )
+//   t_m   = B_m + E_m(t_m) + sum_{k in hep(m)} ceil((t_m + J_k) / T_k) C_k     (level-m busy
+//   period) Q_m   = ceil((t_m + J_m) / T_m)                                  (instances in the busy
+//   period) w_m(q)= B_m + q C_m + E_m(w_m(q) + C_m) + sum_{k in hp(m)} ceil((w_m(q) + J_k +
+//   tau_bit) / T_k) C_k R_m   = max_{q = 0 .. Q_m - 1} ( J_m + w_m(q) - q T_m + C_m )
 //
 // tau_bit is the nominal (arbitration) bit time. Error model (off unless given): the simple
 // sporadic model of Tindell et al. as used by Davis et al.,
@@ -32,10 +32,10 @@ namespace imptrack::timing {
 struct RtaMessage {
   std::uint32_t key = 0;  // Frame::key(): ID | kCanEffFlag for 29-bit IDs
   std::string name;
-  double C_us = 0.0;      // worst-case transmission time
-  double T_us = 0.0;      // period or minimum inter-arrival time, > 0
-  double J_us = 0.0;      // queuing jitter, >= 0
-  double D_us = 0.0;      // deadline from arrival; 0 = T
+  double C_us = 0.0;  // worst-case transmission time
+  double T_us = 0.0;  // period or minimum inter-arrival time, > 0
+  double J_us = 0.0;  // queuing jitter, >= 0
+  double D_us = 0.0;  // deadline from arrival; 0 = T
 };
 
 struct ErrorModel {
@@ -48,15 +48,15 @@ struct ErrorModel {
 struct RtaConfig {
   double tau_bit_us = 2.0;  // nominal bit time
   ErrorModel errors;
-  double horizon_us = 1e9;           // a busy period longer than this is treated as unbounded
+  double horizon_us = 1e9;             // a busy period longer than this is treated as unbounded
   std::size_t max_instances = 100000;  // more instances in one busy period: unbounded
 };
 
 struct RtaResult {
   double B_us = 0.0;
   double busy_period_us = 0.0;
-  std::size_t instances = 0;      // Q_m
-  std::size_t worst_instance = 0; // the q that gave R
+  std::size_t instances = 0;       // Q_m
+  std::size_t worst_instance = 0;  // the q that gave R
   double R_us = std::numeric_limits<double>::infinity();
   double D_us = 0.0;
   bool bounded = false;

@@ -40,16 +40,17 @@ struct ScheduleOptions {
   std::optional<double> control_rate_hz;  // --control-rate: the control frames' period 1/rate
   std::string cycle_attribute = "GenMsgCycleTime";
   std::string control_attribute = "ControlCycleFrame";
-  std::optional<std::uint32_t> request_key, answer_key;  // request/answer pair (default: SENSOR/COMMAND)
+  std::optional<std::uint32_t> request_key,
+      answer_key;  // request/answer pair (default: SENSOR/COMMAND)
 };
 
 struct SetMessage {
   RtaMessage rta;
   bool extended = false, fd = false, brs = false;
   unsigned len = 8;
-  FrameBits worst;          // worst-case bits (arbitration / data phase)
-  double C_best_us = 0.0;   // no stuff bits at all: the shortest the frame can be
-  bool control = false;     // once per control cycle: scales with the control rate
+  FrameBits worst;         // worst-case bits (arbitration / data phase)
+  double C_best_us = 0.0;  // no stuff bits at all: the shortest the frame can be
+  bool control = false;    // once per control cycle: scales with the control rate
   bool deadline_given = false;
   std::string period_source;
 };
@@ -62,7 +63,8 @@ struct MessageSet {
   };
   std::vector<Excluded> excluded;
   std::vector<std::string> warnings;
-  std::optional<double> control_period_us;  // the control frames' period (the smallest if they differ)
+  std::optional<double>
+      control_period_us;  // the control frames' period (the smallest if they differ)
 };
 
 enum class FrameFormat { as_set, classic, fd };
@@ -84,11 +86,12 @@ struct ControlRateResult {
 // or FD (with BRS when the data bit rate is above the nominal) if asked. Response times only grow
 // as a period shrinks, so schedulability is monotone in the rate and a bisection finds the bound
 // (to 1e-9 relative).
-ControlRateResult max_control_rate(const MessageSet& set, const BusConfig& bus, const RtaConfig& cfg, FrameFormat fmt);
+ControlRateResult max_control_rate(const MessageSet& set, const BusConfig& bus,
+                                   const RtaConfig& cfg, FrameFormat fmt);
 
 // The whole report (see tools/timing/README.md). `log_report` and `mode` may be null.
-nlohmann::json schedule_report(const MessageSet& set, const ScheduleOptions& opt, const nlohmann::json* log_report,
-                               const nlohmann::json* mode);
+nlohmann::json schedule_report(const MessageSet& set, const ScheduleOptions& opt,
+                               const nlohmann::json* log_report, const nlohmann::json* mode);
 std::string format_schedule(const nlohmann::json& report);
 
 // "ID=NUMBER" for the repeatable options; the option name is used in the error.

@@ -22,9 +22,9 @@ enum class Scalar : std::uint32_t { kFloat = 1, kFixed = 2, kFixedShort = 3 };
 struct PilHeader {
   std::uint32_t magic;
   std::uint32_t version;
-  std::uint32_t scalar;      // Scalar
-  std::uint32_t n;           // plant order
-  std::uint32_t r;           // reference-model order
+  std::uint32_t scalar;  // Scalar
+  std::uint32_t n;       // plant order
+  std::uint32_t r;       // reference-model order
   std::uint32_t steps;
   std::uint32_t value_frac;  // QV (fixed) or 0
   std::uint32_t coef_frac;   // QC (fixed) or 0

@@ -1,8 +1,8 @@
 // Stand-in controller parameters for the MCU images and the PIL comparison, used until the
 // design tool's generated header imptrack/params/hydraulic_1khz.hpp is selected in
 // target_params.hpp. Same namespace layout as the generated header (kN, kR, kRateHz,
-// kDelaySamples, kDouble, kFloat, FixedValue, FixedCoef, kFixedScaling, kFixed, kShort), so switching is
-// one include.
+// kDelaySamples, kDouble, kFloat, FixedValue, FixedCoef, kFixedScaling, kFixed, kShort), so
+// switching is one include.
 //
 // Values: a 2 Hz sinusoid internal model (R = 2) sampled at 1 kHz by zero-order hold,
 //   Phi = [[cos wT, sin(wT)/w], [-w sin wT, cos wT]], Gamma = k_b [(1 - cos wT)/w^2, sin(wT)/w],

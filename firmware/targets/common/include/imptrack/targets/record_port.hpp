@@ -98,8 +98,9 @@ static_assert(hal::CanPort<RecordCanPort<3>>);
 static_assert(hal::Clock<RecordClock>);
 
 // The run-time's configuration on the bus path of the PIL: lockstep (one COMMAND per SENSOR, the
-// only mode compiled into the image), and no STATUS heartbeat, so the "full cycle" instruction count measures the control cycle
-// alone (a STATUS every 100 cycles would add its encode to one cycle in a hundred).
+// only mode compiled into the image), and no STATUS heartbeat, so the "full cycle" instruction
+// count measures the control cycle alone (a STATUS every 100 cycles would add its encode to one
+// cycle in a hundred).
 inline constexpr std::int64_t kRecordPeriodNs = 1'000'000;  // one record per control period
 inline constexpr std::uint8_t kPilNodeModes = app::node_mode_bit(app::NodeMode::kLockstep);
 inline constexpr app::NodeConfig kPilNodeConfig = [] {
