@@ -291,8 +291,8 @@ def guest_cpu(d):
             res["plant_process"] = {"wall_s": float(cpu[-3]), "user_s": float(cpu[-2]), "sys_s": float(cpu[-1])}
         except ValueError:
             pass
-    res["what"] = ("guest /proc/stat over the part (all vCPUs); plant_process: /usr/bin/time of "
-                   "imptrack-plant (last scenario)")
+    res["what"] = ("guest /proc/stat over the part (all vCPUs); plant_process: wall, user and system "
+                   "time of the imptrack-plant process alone (last scenario; its rusage when reaped)")
     return res
 
 
