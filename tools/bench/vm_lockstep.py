@@ -4,7 +4,7 @@ configuration against its current one, alternated boot by boot in one run (so th
 a loaded machine). Run on the host, one VM at a time (hold the machine's VM lock around it).
 
   vm_lockstep.py --bin BUILD [--bin-before BUILD] [--with-vcan-before PATH] --out DIR
-                 [--reps N] [--duration S] [--also-cpu MODEL] [--also-env NAME=VALUE ...]
+                 [--reps N] [--duration S] [--also-cpu MODEL ...] [--also-env NAME=VALUE ...]
                  [--also-smp N]
 
 Configurations (each boot runs tools/bench/sil_job.py's lockstep part: imptrack-fw-sil,
@@ -87,7 +87,8 @@ def frames_digest(path):
 
 
 def one_run(a, name, rep, bin_dir):
-    d = os.path.join(a.out, f"{name}-{rep}")
+    # QEMU's -virtfs cannot take a path with a comma, which CPU models with features have.
+    d = os.path.join(a.out, f"{name}-{rep}".replace(",", "_"))
     os.makedirs(d, exist_ok=True)
     cfg = CONFIGS[name]
     with_vcan = (a.with_vcan_before if name == "before" and a.with_vcan_before
@@ -140,8 +141,8 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--duration", default="3")
-    ap.add_argument("--also-cpu", metavar="MODEL",
-                    help="a third configuration: after, with QEMU's -cpu MODEL")
+    ap.add_argument("--also-cpu", metavar="MODEL", action="append", default=[],
+                    help="a configuration: after, with QEMU's -cpu MODEL (repeatable)")
     ap.add_argument("--also-env", metavar="NAME=VALUE", action="append", default=[],
                     help="a configuration: after, with NAME=VALUE in the environment (repeatable)")
     ap.add_argument("--also-smp", type=int, metavar="N",
@@ -159,11 +160,11 @@ def main():
                 ap.error(f"--also-env '{kv}': must be NAME=VALUE with NAME a variable name")
             env[name] = value
         CONFIGS["after-env"] = {"smp": None, "env": env}
-    if a.also_cpu is not None:
-        if not a.also_cpu.replace("-", "").replace(",", "").replace("+", "").replace(
-                "_", "").replace(".", "").isalnum():
-            ap.error(f"--also-cpu '{a.also_cpu}': must be a QEMU CPU model name")
-        CONFIGS[f"after-{a.also_cpu}"] = {"smp": None, "env": {"IMPTRACK_VM_CPU": a.also_cpu}}
+    for model in a.also_cpu:
+        if not model.replace("-", "").replace(",", "").replace("+", "").replace(
+                "_", "").replace(".", "").replace("=", "").isalnum():
+            ap.error(f"--also-cpu '{model}': must be a QEMU CPU model name with features")
+        CONFIGS[f"after-{model}"] = {"smp": None, "env": {"IMPTRACK_VM_CPU": model}}
     if not 1 <= a.reps <= 20:
         ap.error("--reps must be 1..20")
     try:
