@@ -127,6 +127,13 @@ mk 's/^rate_hz = 1000.0/rate_hz = 1000.0\n"" = 1/' empty-key-target
 expect empty-key-in-table "spec field 'target.\"\"': unknown key" synthesize --spec "$tmp/empty-key-target.toml"
 mk 's/^rate_hz = 1000.0/rate_hz = 1000.0\n"a\\nb" = 1/' newline-key
 expect newline-key "spec field 'target.a\?b': unknown key" synthesize --spec "$tmp/newline-key.toml"
+# units: a string of 1-16 characters from letters, digits and / ^ * . _ % -
+mk 's/^output_unit = "m" .*/output_unit = 5/' unit-type
+expect unit-type "spec field 'plant.output_unit': must be a string" synthesize --spec "$tmp/unit-type.toml"
+mk 's/^output_unit = "m" .*/output_unit = ""/' unit-empty
+expect unit-empty "spec field 'plant.output_unit': must be 1 to 16 characters" synthesize --spec "$tmp/unit-empty.toml"
+mk 's/^input_unit = "V" .*/input_unit = "V\\nx"/' unit-newline
+expect unit-newline "spec field 'plant.input_unit': 'V\?x': a unit is letters" synthesize --spec "$tmp/unit-newline.toml"
 { echo 'target = 5'; grep -v '^\[target\]\|^rate_hz\|^delay_samples\|^u_limit' "$spec"; } > "$tmp/target-type.toml"
 expect table-type "'target': must be a table" synthesize --spec "$tmp/target-type.toml"
 mk 's/^name = "hydraulic"/name = "my plant"/' name; expect name-not-identifier "field 'name'" synthesize --spec "$tmp/name.toml"

@@ -771,8 +771,10 @@ int main(int argc, char** argv) {
       std::cout << "performance (linear sampled-data simulation"
                 << (s.actuator.present ? " with the spool" : "") << ", " << g6(s.sim_duration)
                 << " s, all vertices): worst ISE " << g6(worst_ise)
-                << " m^2 s, worst max|e| over the last " << g6(s.tail_window) << " s "
-                << g6(worst_e) << " m, peak |u| " << g6(worst_u) << " V\n";
+                << (s.output_unit.empty() ? "" : " " + s.output_unit + "^2")
+                << " s, worst max|e| over the last " << g6(s.tail_window) << " s " << g6(worst_e)
+                << unit_suffix(s.output_unit) << ", peak |u| " << g6(worst_u)
+                << unit_suffix(s.input_unit) << "\n";
       const double rho_req = std::exp(-s.min_decay_rate / o.rate);
       const double rate_m = o.rate / s.rate_margin;
       const SdResult sdm = analyze_sampled(ls, g, 1.0 / rate_m, o.delay, 9, true);
@@ -814,7 +816,8 @@ int main(int argc, char** argv) {
       std::cout << "requirements (certified without the spool, rho"
                 << (s.actuator.present ? " without and with the spool" : "") << " <= exp(-"
                 << g6(s.min_decay_rate) << " T) = " << g6(rho_req)
-                << ", peak |u| <= " << g6(s.u_limit) << ", tail |e| <= " << g6(s.tail_error_limit)
+                << ", peak |u| <= " << g6(s.u_limit) << unit_suffix(s.input_unit)
+                << ", tail |e| <= " << g6(s.tail_error_limit) << unit_suffix(s.output_unit)
                 << (s.robust.present ? ", the design box" : "") << "): " << (ok ? "met" : "NOT MET")
                 << "\n";
       if (s.actuator.present) {

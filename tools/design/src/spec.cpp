@@ -11,6 +11,7 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <string_view>
 #include <type_traits>
 
 #include <nlohmann/json.hpp>
@@ -263,6 +264,34 @@ Json toml_to_json(const toml::node& n, const std::string& field, int depth = 0) 
   if (auto v = n.as_boolean()) return Json(v->get());
   throw SpecError(field, "unsupported TOML value type (dates and times have no meaning in a spec)");
 }
+
+// An optional unit name: 1-16 characters from letters, digits and / ^ * . _ % -
+// ("m", "rad/s", "N*m", "m^2"), printed after numbers in the reports and headers.
+std::string unit_or_empty(const Json& t, const char* key) {
+  if (!t.contains(key)) return "";
+  const std::string f = std::string("plant.") + key;
+  const Json& v = t[key];
+  if (!v.is_string()) throw SpecError(f, "must be a string (a unit such as \"m\" or \"rad\")");
+  const std::string u = v.get<std::string>();
+  if (u.empty() || u.size() > 16)
+    throw SpecError(f, "must be 1 to 16 characters, not " + std::to_string(u.size()));
+  for (const char ch : u) {
+    const bool ok = (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') ||
+                    (ch >= '0' && ch <= '9') ||
+                    std::string_view("/^*._%-").find(ch) != std::string_view::npos;
+    if (!ok) {
+      throw SpecError(
+          f, "'" + printable(u, 16) + "': a unit is letters, digits and / ^ * . _ % - only");
+    }
+  }
+  return u;
+}
+
+}  // namespace
+
+std::string unit_suffix(const std::string& unit) { return unit.empty() ? "" : " " + unit; }
+
+namespace {
 
 std::string join(const std::string& a, const std::string& b) { return a.empty() ? b : a + "." + b; }
 
@@ -828,7 +857,10 @@ Spec from_tree(const Json& root, const std::string& source) {
   const std::size_t l = s.params.size();
 
   const Json& plant = table(need(root, "plant", ""), "plant");
-  check_keys(plant, "plant", {"states", "constants", "A", "b", "c", "d"});
+  check_keys(plant, "plant",
+             {"states", "constants", "A", "b", "c", "d", "output_unit", "input_unit"});
+  s.output_unit = unit_or_empty(plant, "output_unit");
+  s.input_unit = unit_or_empty(plant, "input_unit");
   std::map<std::string, MPoly> names;
   if (plant.contains("constants")) {
     const Json& cs = table(plant["constants"], "plant.constants");

@@ -114,11 +114,17 @@ struct Param {
   double lo = 0, hi = 0, nominal = 0;
 };
 
+// " unit" for a report line after a number, or nothing when the spec states no unit.
+std::string unit_suffix(const std::string& unit);
+
 struct Spec {
   std::string name;
   std::string source;               // file path
   std::vector<std::string> states;  // n names
-  std::vector<Param> params;        // the box Q
+  // Units of the output y (so of the reference and the tracking error) and of the command u, as
+  // the reports print them ("m", "rad", "V"); empty when the spec does not state them.
+  std::string output_unit, input_unit;
+  std::vector<Param> params;  // the box Q
   // Entries as polynomials in the normalised parameters t in [0,1]^l.
   std::vector<std::vector<MPoly>> a;  // n x n
   std::vector<MPoly> b, c, d;         // n each

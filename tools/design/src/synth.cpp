@@ -548,7 +548,8 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
       << ", | |mu_q| - |mu| | <= " << g6(qa.max_radius_error)
       << ", arg error <= " << g6(qa.max_angle_error) << " rad (relative "
       << g6(qa.max_rel_freq_error) << ");\n//     steady-state |e| of the sampled sine "
-      << g6(qa.steady_error) << " m; CT certificate on the quantised loop: "
+      << g6(qa.steady_error) << unit_suffix(s.output_unit)
+      << "; CT certificate on the quantised loop: "
       << (qa.ct.cert.certified ? "certified" : "NOT certified") << " (" << qa.ct.cert.boxes
       << " boxes); sampled-data rho " << g6(qa.sd.rho) << " (delay " << delay << ")\n";
   };

@@ -27,11 +27,11 @@
 // Quantised coefficients, analysed as quantised (physical units; worst over the nominal q and the 4 vertices):
 //   internal model exp(lambda T): |mu| = 1, arg mu = +-0.001 rad per sample
 //   exact ZOH (kDouble): |mu| - 1 = 0, | |mu_q| - |mu| | <= 0, arg error <= 0 rad (relative 0);
-//     steady-state |e| of the sampled sine 2.49375e-16 m; CT certificate on the quantised loop: certified (1 boxes); sampled-data rho 0.996475 (delay 1)
+//     steady-state |e| of the sampled sine 2.49375e-16 rad; CT certificate on the quantised loop: certified (1 boxes); sampled-data rho 0.996475 (delay 1)
 //   Q30 (kFixed): |mu| - 1 = 0, | |mu_q| - |mu| | <= 1.19177e-10, arg error <= 1.0874e-09 rad (relative 1.0874e-06);
-//     steady-state |e| of the sampled sine 2.54998e-10 m; CT certificate on the quantised loop: certified (1 boxes); sampled-data rho 0.996475 (delay 1)
+//     steady-state |e| of the sampled sine 2.54998e-10 rad; CT certificate on the quantised loop: certified (1 boxes); sampled-data rho 0.996475 (delay 1)
 //   short (kShort): |mu| - 1 = 0, | |mu_q| - |mu| | <= 1.65568e-11, arg error <= 1.27079e-08 rad (relative 1.27079e-05);
-//     steady-state |e| of the sampled sine 2.96238e-09 m; CT certificate on the quantised loop: certified (1 boxes); sampled-data rho 0.996475 (delay 1)
+//     steady-state |e| of the sampled sine 2.96238e-09 rad; CT certificate on the quantised loop: certified (1 boxes); sampled-data rho 0.996475 (delay 1)
 #pragma once
 
 #include <cstddef>
