@@ -34,3 +34,11 @@ target_compile_definitions(test_output_feedback PRIVATE IMPTRACK_SPEC="${_spec}"
 imptrack_add_command_test(design_estimator_header LABEL design TIMEOUT 600
   COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/estimator_header.sh" $<TARGET_FILE:imptrack_design> "${_spec}"
           "${CMAKE_CXX_COMPILER}" "${PROJECT_SOURCE_DIR}/firmware/include")
+# The observer set's headers (the shipped gains, position and load pressure measured: controller
+# and estimator) against the tool's output.
+imptrack_add_command_test(design_estimator_header_matches_tool LABEL design TIMEOUT 900
+  COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/check_estimator_header.sh" $<TARGET_FILE:imptrack_design>
+          "${PROJECT_SOURCE_DIR}/tools/design/specs/hydraulic_observer.toml" "${_spec}"
+          "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp"
+          "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_observer_1khz.hpp"
+          "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_observer_1khz_estimator.hpp")

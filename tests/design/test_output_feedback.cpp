@@ -203,7 +203,7 @@ TEST(EstimatorHeader, OnlyForACertifiedObserverLoop) {
   const std::vector<double> f = shipped_gains();
   const OutputFeedbackReport ok = output_feedback_analysis(s, f, 1000.0, 1, false);
   ASSERT_TRUE(ok.observer_certified);
-  const std::string h = make_estimator_header(s, ok, 1000.0, 1, "test");
+  const std::string h = make_estimator_header(s, ok, f, 1000.0, 1, "test");
   char fe[64];
   std::snprintf(fe, sizeof fe, "{{%.17g}}", ok.loops[1].est.fe(0, 0));
   EXPECT_NE(h.find(fe), std::string::npos) << h;
@@ -213,7 +213,7 @@ TEST(EstimatorHeader, OnlyForACertifiedObserverLoop) {
   const OutputFeedbackReport bad = output_feedback_analysis(s, f, 400.0, 1, false);
   ASSERT_FALSE(bad.observer_certified);
   EXPECT_GE(bad.loops[1].sd.rho, 1.0);
-  EXPECT_THROW(make_estimator_header(s, bad, 400.0, 1, "test"), std::logic_error);
+  EXPECT_THROW(make_estimator_header(s, bad, f, 400.0, 1, "test"), std::logic_error);
 }
 
 // The firmware stages as the firmware runs them (estimate, controller step, advance with the

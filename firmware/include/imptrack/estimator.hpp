@@ -21,6 +21,7 @@
 
 #include "imptrack/arith.hpp"
 #include "imptrack/param_check.hpp"
+#include "imptrack/scaling.hpp"
 
 namespace imptrack {
 
@@ -40,6 +41,8 @@ class StateEstimator {
  public:
   using Params = EstimatorParams<Coef, N, P, M>;
   using A = Arith<Value, Coef>;
+  using ValueType = Value;
+  static constexpr std::size_t kN = N, kP = P, kM = M;
 
   // Validates the parameters once; on success `out` holds a reset estimator (w = 0).
   // @retval kOk                    accepted
@@ -108,5 +111,49 @@ class StateEstimator {
   Params p_{};
   Value w_[M]{};
 };
+
+// The estimator's change of units for a fixed-point build (as Scaling for the controller):
+// physical = scale * scaled, with x the controller's state scales (the estimate is the
+// controller's input), y[j] = x[measured j], u the controller's command scale and w the
+// estimator's own state scales. The scaled coefficients are
+//   fe_s[i][k] = fe[i][k] w[k] / w[i]    ge_s[i][j] = ge[i][j] y[j] / w[i]    he_s[i] = he[i] u /
+//   w[i] ce_s[i][k] = ce[i][k] w[k] / x[i]    de_s[i][j] = de[i][j] y[j] / x[i]
+// Host and compile-time code only.
+template <std::size_t N, std::size_t P, std::size_t M>
+struct EstimatorScaling {
+  double x[N];
+  double y[P];
+  double u;
+  double w[M];
+
+  static constexpr EstimatorScaling identity() noexcept {
+    EstimatorScaling s{};
+    for (auto& v : s.x) v = 1.0;
+    for (auto& v : s.y) v = 1.0;
+    s.u = 1.0;
+    for (auto& v : s.w) v = 1.0;
+    return s;
+  }
+};
+
+template <typename Coef, std::size_t N, std::size_t P, std::size_t M>
+constexpr EstimatorParams<Coef, N, P, M> convert_estimator_params(
+    const EstimatorParams<double, N, P, M>& p, const EstimatorScaling<N, P, M>& s) noexcept {
+  EstimatorParams<Coef, N, P, M> out{};
+  for (std::size_t i = 0; i < M; ++i) {
+    for (std::size_t k = 0; k < M; ++k)
+      out.fe[i][k] = from_double<Coef>(p.fe[i][k] * s.w[k] / s.w[i]);
+    for (std::size_t j = 0; j < P; ++j)
+      out.ge[i][j] = from_double<Coef>(p.ge[i][j] * s.y[j] / s.w[i]);
+    out.he[i] = from_double<Coef>(p.he[i] * s.u / s.w[i]);
+  }
+  for (std::size_t i = 0; i < N; ++i) {
+    for (std::size_t k = 0; k < M; ++k)
+      out.ce[i][k] = from_double<Coef>(p.ce[i][k] * s.w[k] / s.x[i]);
+    for (std::size_t j = 0; j < P; ++j)
+      out.de[i][j] = from_double<Coef>(p.de[i][j] * s.y[j] / s.x[i]);
+  }
+  return out;
+}
 
 }  // namespace imptrack

@@ -239,6 +239,21 @@ std::vector<std::vector<double>> vertices_t(const Spec& s);
 std::string g6(double v);
 
 std::string header_namespace(const Spec& s, double rate_hz);
+// The fixed-point scaling of the controller header (make_header's range analysis): power-of-two
+// scales with physical = scale * scaled (sx per state, sy for y and y_r, su for u, sc per
+// internal-model state), the scaled coefficients, the signal and dot-product bounds (scaled) and
+// the formats: coefficients Q<qc>, values Q<qv>. The estimator header's fixed section runs on the
+// same value format and the same sx, su (its signals are the controller's).
+struct ControllerFixed {
+  std::vector<double> sx, sc, xc_sim, xc_range;
+  double sy = 1, su = 1;
+  std::vector<std::vector<double>> phis;
+  std::vector<double> gams, ccs, f2s;
+  double cmax = 0, e_s = 0, bsig = 0, bu = 0, bxc = 0, bmax = 0;
+  int qc = 30, qv = 0;
+};
+ControllerFixed controller_fixed(const Spec& s, const std::vector<double>& f, double rate_hz,
+                                 int delay);
 // Firmware header for gains f at the rate and delay, namespace
 // imptrack::params::<header_namespace>.
 std::string make_header(const Spec& s, const std::vector<double>& f, double rate_hz, int delay,

@@ -544,7 +544,8 @@ Json intervals_json(const std::vector<StepInterval>& iv) {
 // The observer's header text if it is asked for and its loop is certified; `ok` false (and
 // nothing to write) if it is asked for and not certified.
 std::string estimator_header(const Options& o, const Spec& s, const OutputFeedbackReport& r,
-                             const std::string& provenance, bool& ok) {
+                             const std::vector<double>& f, const std::string& provenance,
+                             bool& ok) {
   ok = true;
   if (o.estimator_header.empty()) return "";
   if (!r.observer_certified) {
@@ -553,7 +554,7 @@ std::string estimator_header(const Options& o, const Spec& s, const OutputFeedba
               << "): the observer loop is not certified (stable with the decay margin over Q)\n";
     return "";
   }
-  return make_estimator_header(s, r, o.rate, o.delay, provenance);
+  return make_estimator_header(s, r, f, o.rate, o.delay, provenance);
 }
 
 }  // namespace
@@ -725,7 +726,7 @@ int main(int argc, char** argv) {
                           "imptrack-design analyze --gains (" + prov_spec + ")");
       bool est_ok = true;
       const std::string ehdr = estimator_header(
-          o, s, ofr, "imptrack-design analyze --gains (" + prov_spec + ")", est_ok);
+          o, s, ofr, f, "imptrack-design analyze --gains (" + prov_spec + ")", est_ok);
       std::cout << "time: total " << g6(sw.total()) << " s\n";
       write_outputs({{o.json, o.json.empty() ? "" : rep.dump(2) + "\n"},
                      {o.header, hdr},
@@ -846,8 +847,8 @@ int main(int argc, char** argv) {
                               std::to_string(o.delay) + " (" + prov_spec + ")");
       }
       bool est_ok = true;
-      const std::string ehdr =
-          estimator_header(o, s, ofr, "imptrack-design synthesize (" + prov_spec + ")", est_ok);
+      const std::string ehdr = estimator_header(
+          o, s, ofr, sr.f, "imptrack-design synthesize (" + prov_spec + ")", est_ok);
       ok = ok && est_ok;
       const double t_header = sw.lap();
       std::cout << "time: search " << g6(sr.seconds) << " s, analysis " << g6(t_analysis)

@@ -1,6 +1,7 @@
 // The loop with each estimator, side by side (output_feedback.hpp).
 #include "output_feedback.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -137,8 +138,112 @@ void print_output_feedback(std::ostream& os, const Spec& s, const OutputFeedback
      << (r.observer_certified ? "YES" : "NO") << "\n";
 }
 
-std::string make_estimator_header(const Spec& s, const OutputFeedbackReport& r, double rate_hz,
-                                  int delay, const std::string& provenance) {
+namespace {
+
+double pow2_ceil_e(double v) { return std::ldexp(1.0, static_cast<int>(std::ceil(std::log2(v)))); }
+long long raw_of(double v, int frac) {  // as Fixed::from_double: saturating, ties away from 0
+  const double sc = std::ldexp(v, frac);
+  if (sc >= 2147483647.0) return 2147483647LL;
+  if (sc <= -2147483648.0) return -2147483648LL;
+  return std::llround(sc);
+}
+
+}  // namespace
+
+EstimatorFixed estimator_fixed(const Spec& s, const ControllerFixed& cf, const Estimator& e) {
+  EstimatorFixed x;
+  const Eigen::Index n = e.de.rows(), p = e.de.cols(), m = e.order();
+  x.sx = cf.sx;
+  x.su = cf.su;
+  x.qv = cf.qv;
+  for (Eigen::Index j = 0; j < p; ++j) {
+    const std::size_t k = e.measured[static_cast<std::size_t>(j)];
+    x.sy.push_back(cf.sx[k]);
+    x.range_y.push_back(s.state_range[k]);
+  }
+  // |w| over any run from w = 0 with |y_j| <= range_y and |u| <= u_limit: the l1 norm of the
+  // impulse response, sum_k |F^k| (|G| range_y + |h| u_limit) (elementwise), to convergence.
+  Eigen::VectorXd drive = e.he.cwiseAbs() * s.u_limit;
+  for (Eigen::Index j = 0; j < p; ++j)
+    drive += e.ge.col(j).cwiseAbs() * x.range_y[static_cast<std::size_t>(j)];
+  Eigen::VectorXd bound = Eigen::VectorXd::Zero(m);
+  Eigen::MatrixXd fk = Eigen::MatrixXd::Identity(m, m);
+  x.converged = false;
+  for (int k = 0; k < 2000000; ++k) {
+    const Eigen::VectorXd term = fk.cwiseAbs() * drive;
+    bound += term;
+    if (term.maxCoeff() <= 1e-12 * bound.maxCoeff()) {
+      x.converged = true;
+      break;
+    }
+    fk = fk * e.fe;
+  }
+  if (!x.converged || !bound.allFinite())
+    throw std::runtime_error("estimator fixed point: the estimator state is not bounded");
+  // Scale of w_k: the largest power of two that keeps its output coefficients |ce_s| <= 1 (as
+  // the controller's scales keep its coefficients within 1 where a choice exists), at most the
+  // power of two above its bound; the value format's range is checked below.
+  for (Eigen::Index k = 0; k < m; ++k) {
+    x.range_w.push_back(bound(k));
+    double sw = bound(k) > 0 ? pow2_ceil_e(bound(k)) : 1.0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double c = std::abs(e.ce(i, k));
+      if (c > 0)
+        sw = std::min(sw, std::ldexp(1.0, static_cast<int>(std::floor(
+                                              std::log2(cf.sx[static_cast<std::size_t>(i)] / c)))));
+    }
+    x.sw.push_back(sw);
+  }
+  // scaled coefficients and bounds (scaled units)
+  auto ys = [&](Eigen::Index j) { return x.sy[static_cast<std::size_t>(j)]; };
+  auto ws = [&](Eigen::Index i) { return x.sw[static_cast<std::size_t>(i)]; };
+  auto xs = [&](Eigen::Index i) { return x.sx[static_cast<std::size_t>(i)]; };
+  x.fe_s = e.fe;
+  x.ge_s = e.ge;
+  x.he_s = e.he;
+  x.ce_s = e.ce;
+  x.de_s = e.de;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    for (Eigen::Index k = 0; k < m; ++k) x.fe_s(i, k) = e.fe(i, k) * ws(k) / ws(i);
+    for (Eigen::Index j = 0; j < p; ++j) x.ge_s(i, j) = e.ge(i, j) * ys(j) / ws(i);
+    x.he_s(i, 0) = e.he(i, 0) * x.su / ws(i);
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (Eigen::Index k = 0; k < m; ++k) x.ce_s(i, k) = e.ce(i, k) * ws(k) / xs(i);
+    for (Eigen::Index j = 0; j < p; ++j) x.de_s(i, j) = e.de(i, j) * ys(j) / xs(i);
+  }
+  x.cmax = std::max({x.fe_s.cwiseAbs().maxCoeff(), x.ge_s.cwiseAbs().maxCoeff(),
+                     x.he_s.cwiseAbs().maxCoeff(), x.ce_s.cwiseAbs().maxCoeff(),
+                     x.de_s.cwiseAbs().maxCoeff()});
+  x.qc = std::min(30, 30 - std::max(0, static_cast<int>(std::ceil(std::log2(x.cmax)))));
+  Eigen::VectorXd wb(m), yb(p);
+  for (Eigen::Index i = 0; i < m; ++i) wb(i) = x.range_w[static_cast<std::size_t>(i)] / ws(i);
+  for (Eigen::Index j = 0; j < p; ++j) yb(j) = x.range_y[static_cast<std::size_t>(j)] / ys(j);
+  const double ub = s.u_limit / x.su;
+  const Eigen::VectorXd adv =
+      x.fe_s.cwiseAbs() * wb + x.ge_s.cwiseAbs() * yb + x.he_s.cwiseAbs() * ub;
+  const Eigen::VectorXd est = x.ce_s.cwiseAbs() * wb + x.de_s.cwiseAbs() * yb;
+  x.b_advance = adv.maxCoeff();
+  x.b_estimate = est.maxCoeff();
+  for (Eigen::Index i = 0; i < n; ++i) x.range_x.push_back(est(i) * xs(i));
+  // the controller's u_lin bound with the estimate's ranges in place of the assumed ones
+  x.b_ulin = cf.bu;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto si = static_cast<std::size_t>(i);
+    x.b_ulin += std::abs(cf.f2s[si]) *
+                (std::max(x.range_x[si], s.state_range[si]) - s.state_range[si]) / x.sx[si];
+  }
+  x.bmax = std::max({x.b_advance, x.b_estimate, x.b_ulin, wb.maxCoeff(), yb.maxCoeff(), ub});
+  if (!(x.bmax < std::ldexp(1.0, 31 - x.qv)))
+    throw std::runtime_error(
+        "estimator fixed point: a signal or dot product leaves the controller's value format Q" +
+        std::to_string(x.qv));
+  return x;
+}
+
+std::string make_estimator_header(const Spec& s, const OutputFeedbackReport& r,
+                                  const std::vector<double>& f, double rate_hz, int delay,
+                                  const std::string& provenance) {
   if (!r.observer_certified || r.loops.size() < 2 || !r.loops[1].applicable)
     throw std::logic_error("the observer loop is not certified: no estimator header");
   const LoopCertificate& c = r.loops[1];
@@ -192,8 +297,33 @@ std::string make_estimator_header(const Spec& s, const OutputFeedbackReport& r, 
     << "//   max spectral radius " << g6(c.sd.rho) << " (required <= " << g6(r.rho_required)
     << ") at " << q_str(s, c.worst_q) << " (vertices + 9^l grid + refinement)\n"
     << "//   robustness margin " << g6(c.margin.margin) << (c.margin.capped ? " or more" : "")
-    << "\n// Fixed point: not generated (needs the per-signal scaling of the controller header).\n"
-    << "#pragma once\n\n#include <cstddef>\n\n#include \"imptrack/estimator.hpp\"\n\n"
+    << "\n";
+  // the fixed-point section: on the scaling of the controller header of gains f
+  const ControllerFixed cf = controller_fixed(s, f, rate_hz, delay);
+  const EstimatorFixed fx = estimator_fixed(s, cf, e);
+  auto d17 = [&](double v) { return lit(v, false); };
+  o << "//\n// Fixed point: the controller header's value format Q" << fx.qv
+    << " and its state and command scales (the estimate\n// is the controller's input). The "
+       "estimator states: bounded over any run from w = 0 with |y_j| within\n// the assumed "
+       "state ranges and |u| <= "
+    << d17(s.u_limit)
+    << " (l1 norm of the impulse response), scaled to keep their output\n// coefficients "
+       "within 1:\n";
+  for (Eigen::Index i = 0; i < m; ++i)
+    o << "//   |w" << i + 1 << "| <= " << d17(fx.range_w[static_cast<std::size_t>(i)])
+      << "  (scale 2^" << std::ilogb(fx.sw[static_cast<std::size_t>(i)]) << ")\n";
+  for (Eigen::Index i = 0; i < n; ++i)
+    o << "//   |" << s.states[static_cast<std::size_t>(i)]
+      << "^| <= " << d17(fx.range_x[static_cast<std::size_t>(i)]) << "  (assumed range "
+      << d17(s.state_range[static_cast<std::size_t>(i)]) << ", scale 2^"
+      << std::ilogb(fx.sx[static_cast<std::size_t>(i)]) << ")\n";
+  o << "// Largest scaled coefficient " << d17(fx.cmax) << " -> coefficients Q" << fx.qc
+    << ". Largest dot-product bound (scaled): estimate " << d17(fx.b_estimate) << ", advance "
+    << d17(fx.b_advance) << ",\n// the controller's u_lin with the estimate's ranges "
+    << d17(fx.b_ulin) << " (assumed ranges: " << d17(cf.bu) << ") < 2^" << 31 - fx.qv
+    << " (margin x" << g6(std::ldexp(1.0, 31 - fx.qv) / fx.bmax) << ").\n"
+    << "#pragma once\n\n#include <cstddef>\n\n#include \"imptrack/estimator.hpp\"\n#include "
+       "\"imptrack/fixed.hpp\"\n\n"
     << "namespace imptrack::params::" << ns << " {\n\n"
     << "inline constexpr std::size_t kN = " << n << ", kP = " << p << ", kM = " << m << ";\n"
     << "inline constexpr std::size_t kMeasured[kP] = {" << idx << "};  // indices of " << meas
@@ -205,6 +335,36 @@ std::string make_estimator_header(const Spec& s, const OutputFeedbackReport& r, 
       << mat(e.ge, fl) << ",\n    " << vec(e.he, fl) << ",\n    " << mat(e.ce, fl) << ",\n    "
       << mat(e.de, fl) << "};\n";
   }
+  o << "\nusing FixedValue = Fixed<" << fx.qv
+    << ">;  // the controller header's\nusing FixedCoef = Fixed<" << fx.qc
+    << ">;\n\n// physical = scale * scaled (powers of two): x and u as the controller "
+       "header's kFixedScaling.\ninline constexpr EstimatorScaling<"
+    << n << ", " << p << ", " << m << "> kFixedScaling{\n    {";
+  for (Eigen::Index i = 0; i < n; ++i)
+    o << (i ? ", " : "") << d17(fx.sx[static_cast<std::size_t>(i)]);
+  o << "},\n    {";
+  for (Eigen::Index j = 0; j < p; ++j)
+    o << (j ? ", " : "") << d17(fx.sy[static_cast<std::size_t>(j)]);
+  o << "},\n    " << d17(fx.su) << ",\n    {";
+  for (Eigen::Index i = 0; i < m; ++i)
+    o << (i ? ", " : "") << d17(fx.sw[static_cast<std::size_t>(i)]);
+  o << "}};\n\n// Equal to convert_estimator_params<FixedCoef>(kDouble, kFixedScaling).\n"
+    << "inline constexpr EstimatorParams<FixedCoef, " << n << ", " << p << ", " << m
+    << "> kFixed{\n    ";
+  auto rmat = [&](const Eigen::MatrixXd& a, bool as_vec) {
+    std::string t = "{";
+    for (Eigen::Index i = 0; i < a.rows(); ++i) {
+      if (!as_vec) t += i ? ", {" : "{";
+      else if (i) t += ", ";
+      for (Eigen::Index j = 0; j < a.cols(); ++j)
+        t += (j ? ", " : "") + std::string("FixedCoef::from_raw(") +
+             std::to_string(raw_of(a(i, j), fx.qc)) + ")";
+      if (!as_vec) t += "}";
+    }
+    return t + "}";
+  };
+  o << rmat(fx.fe_s, false) << ",\n    " << rmat(fx.ge_s, false) << ",\n    " << rmat(fx.he_s, true)
+    << ",\n    " << rmat(fx.ce_s, false) << ",\n    " << rmat(fx.de_s, false) << "};\n";
   o << "\n}  // namespace imptrack::params::" << ns << "\n";
   return o.str();
 }

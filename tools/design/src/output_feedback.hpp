@@ -40,11 +40,33 @@ void print_output_feedback(std::ostream& os, const Spec& s, const OutputFeedback
 
 // The firmware header of the observer (imptrack/estimator.hpp's EstimatorParams, double and
 // float, physical units; namespace imptrack::params::<header_namespace>_estimator), with the
-// certificate of its loop in the comments. Only for a certified observer loop
-// (r.observer_certified): otherwise throws std::logic_error, so an estimator that is not
-// certified is never written. Fixed-point coefficients are not generated (they need the
-// per-signal scaling of the controller's header).
-std::string make_estimator_header(const Spec& s, const OutputFeedbackReport& r, double rate_hz,
-                                  int delay, const std::string& provenance);
+// certificate of its loop in the comments, and the fixed-point coefficients (estimator_fixed) for
+// the controller header of gains f at the same rate and delay. Only for a certified observer
+// loop (r.observer_certified): otherwise throws std::logic_error, so an estimator that is not
+// certified is never written.
+std::string make_estimator_header(const Spec& s, const OutputFeedbackReport& r,
+                                  const std::vector<double>& f, double rate_hz, int delay,
+                                  const std::string& provenance);
+
+// The estimator's fixed-point scaling on the controller's (cf): its inputs and outputs are the
+// controller's signals (x in sx, u in su, values Q<cf.qv>); each state w_k is bounded over any
+// run from w = 0 with |y_j| within the spec's state ranges and |u| <= u_limit (the l1 norm of
+// the estimator's impulse response) and scaled by the largest power of two that keeps its
+// output coefficients within 1 (at most the power of two above its bound). Coefficients Q<qc>
+// (every scaled coefficient below 2^(31 - qc)). The bounds checked against the value format:
+// w, the estimate and advance dot products, and the controller's u_lin with the estimate's
+// bounds (b_ulin: the estimate of an unmeasured state may exceed the range the controller
+// header assumed). Throws std::runtime_error if the estimator is not bounded or a bound leaves
+// the value format.
+struct EstimatorFixed {
+  std::vector<double> sx, sy, sw;  // scales: states (the controller's), measured, estimator
+  double su = 1;
+  std::vector<double> range_y, range_w, range_x;  // bounds (physical): inputs, w, the estimate
+  Eigen::MatrixXd fe_s, ge_s, he_s, ce_s, de_s;   // scaled coefficients (unquantised)
+  double cmax = 0, b_estimate = 0, b_advance = 0, b_ulin = 0, bmax = 0;
+  int qc = 30, qv = 0;
+  bool converged = false;
+};
+EstimatorFixed estimator_fixed(const Spec& s, const ControllerFixed& cf, const Estimator& e);
 
 }  // namespace imptrack::design

@@ -343,8 +343,9 @@ std::string header_namespace(const Spec& s, double rate_hz) {
   return name + "_" + ident(buf);
 }
 
-std::string make_header(const Spec& s, const std::vector<double>& f, double rate_hz, int delay,
-                        const std::string& provenance) {
+ControllerFixed controller_fixed(const Spec& s, const std::vector<double>& f, double rate_hz,
+                                 int delay) {
+  ControllerFixed cf;
   const std::size_t n = s.n(), r = s.r();
   const double ts = 1.0 / rate_hz;
   const auto ri = static_cast<Eigen::Index>(r);
@@ -436,6 +437,52 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   }
   const double bmax = std::max({bu, bxc, bsig});
   const int qv = std::clamp(30 - static_cast<int>(std::ceil(std::log2(bmax))), 0, 30);
+
+  cf.sx = sx;
+  cf.sc = sc;
+  cf.sy = sy;
+  cf.su = su;
+  cf.xc_sim = xc_sim;
+  cf.xc_range = xc_range;
+  cf.phis = phis;
+  cf.gams = gams;
+  cf.ccs = ccs;
+  cf.f2s = f2s;
+  cf.cmax = cmax;
+  cf.qc = qc;
+  cf.e_s = e_s;
+  cf.bsig = bsig;
+  cf.bu = bu;
+  cf.bxc = bxc;
+  cf.bmax = bmax;
+  cf.qv = qv;
+  return cf;
+}
+
+std::string make_header(const Spec& s, const std::vector<double>& f, double rate_hz, int delay,
+                        const std::string& provenance) {
+  const std::size_t n = s.n(), r = s.r();
+  const double ts = 1.0 / rate_hz;
+  const auto ri = static_cast<Eigen::Index>(r);
+  Eigen::VectorXd d(ri), f1(ri);
+  for (Eigen::Index i = 0; i < ri; ++i) {
+    d(i) = s.ref_d[static_cast<std::size_t>(i)];
+    f1(i) = f[static_cast<std::size_t>(i)];
+  }
+  const model::Compensator comp = model::compensator(d, f1);
+  const model::Discrete cd = model::zoh(comp.ac, comp.bc, ts);
+  const Eigen::MatrixXd& phi = cd.ad;
+  const Eigen::MatrixXd& gam = cd.bd;
+  std::vector<double> f2(f.begin() + static_cast<long>(r), f.end());
+
+  // ---- range analysis and scaling (controller_fixed)
+  const ControllerFixed cf = controller_fixed(s, f, rate_hz, delay);
+  const std::vector<double>&sx = cf.sx, &sc = cf.sc, &xc_sim = cf.xc_sim, &xc_range = cf.xc_range;
+  const double sy = cf.sy, su = cf.su, cmax = cf.cmax, e_s = cf.e_s, bsig = cf.bsig, bu = cf.bu,
+               bxc = cf.bxc, bmax = cf.bmax;
+  const std::vector<std::vector<double>>& phis = cf.phis;
+  const std::vector<double>&gams = cf.gams, &ccs = cf.ccs, &f2s = cf.f2s;
+  const int qc = cf.qc, qv = cf.qv;
 
   // ---- the quantised coefficient sets, back in physical units, and their analysis
   auto physical = [&](auto quant) {
