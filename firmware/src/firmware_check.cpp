@@ -31,6 +31,9 @@ template class app::Axis<double, double>;
 template class app::Axis<float, float>;
 template class app::Axis<Fixed<24>, Fixed<29>>;
 template class app::Axis<Fixed<23>, ShortCoef>;
+// with the estimator stage (output feedback), as the observer parameter set builds it
+template class app::Axis<float, float, 2, StateEstimator<float, float, 3, 2, 1>>;
+template class app::Axis<Fixed<25>, Fixed<30>, 2, StateEstimator<Fixed<25>, Fixed<30>, 3, 2, 1>>;
 
 // The run-time over the smallest port and clock that satisfy the HAL's concepts: every mode's
 // code (run() included) compiles under the rules whatever a board's port and timer are.

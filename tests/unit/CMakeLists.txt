@@ -6,6 +6,7 @@ imptrack_add_test(test_controller_reference.cpp LABEL unit LIBS imptrack::firmwa
 imptrack_add_test(test_controller_fixed.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
 imptrack_add_test(test_estimator.cpp LABEL unit LIBS imptrack::firmware Eigen3::Eigen)
 imptrack_add_test(test_estimator_header.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
+imptrack_add_test(test_axis_estimator.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
 imptrack_add_test(test_closed_loop.cpp LABEL unit LIBS imptrack::firmware imptrack::model)
 imptrack_add_test(test_model.cpp LABEL unit LIBS imptrack::model)
 imptrack_add_test(test_nonlinear_actuator.cpp LABEL unit LIBS imptrack::firmware imptrack::model)

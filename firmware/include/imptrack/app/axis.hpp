@@ -33,6 +33,13 @@
 //                 cycles and EnableRequest set (no edge: there is no fault to reset).
 //   4. step and encode  the controller (imptrack/controller.hpp) on the new sample, and the
 //                 COMMAND that answers it (the null command outside kRunning).
+//                 With an estimator (output feedback, Est a StateEstimator: imptrack/estimator.hpp)
+//                 the controller acts on the estimate: the measured channels of the sample go
+//                 through the estimator (the unmeasured SENSOR fields are not converted or used
+//                 by the control path), and the estimator advances with the command the valve
+//                 holds over the sample: the previous COMMAND with the one-sample command delay
+//                 the estimator was designed for, this one without. Without (FullState, the
+//                 default) the cycle is the full-state one, unchanged.
 //
 // Execution context: the firmware's receive/control task; bounded time, no allocation, integer
 // comparisons only in supervision (limits converted to raw bus units at construction).
@@ -40,12 +47,14 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "imptrack/app/config.hpp"
 #include "imptrack/app/plausibility.hpp"
 #include "imptrack/app/receiver.hpp"
 #include "imptrack/app/supervisor.hpp"
 #include "imptrack/controller.hpp"
+#include "imptrack/estimator.hpp"
 #include "imptrack/protocol/e2e.hpp"
 #include "imptrack/protocol/messages.hpp"
 #include "imptrack/scaling.hpp"
@@ -53,14 +62,46 @@
 
 namespace imptrack::app {
 
+// Every state measured: the controller acts on the sample (no estimator stage).
+struct FullState {};
+
+namespace detail {
+template <class Est>
+struct EstimatorStage {
+  Est est;
+  std::size_t measured[Est::kP];  // SENSOR channels (0 position, 1 velocity, 2 pressure) of y
+  int delay = 1;                  // command delay the estimator was designed for (0 | 1)
+};
+template <>
+struct EstimatorStage<FullState> {};
+// The estimator's input count (every state for FullState) and whether Est fits an axis of Value.
+template <class Est, class Value>
+struct EstimatorTraits {
+  static constexpr std::size_t kP = Est::kP;
+  static constexpr bool kFits = std::is_same_v<typename Est::ValueType, Value> && Est::kN == 3;
+};
+template <class Value>
+struct EstimatorTraits<FullState, Value> {
+  static constexpr std::size_t kP = 3;
+  static constexpr bool kFits = true;
+};
+}  // namespace detail
+
 // R: the internal model's order (the reference class of the generated parameters; 2 for the
-// shipped one-sine parameters). The cycle does not depend on it.
-template <typename Value, typename Coef, std::size_t R = 2>
+// shipped one-sine parameters). The cycle does not depend on it. Est: FullState, or the
+// estimator stage (a StateEstimator<Value, C, 3, P, M> of any coefficient type C).
+template <typename Value, typename Coef, std::size_t R = 2, class Est = FullState>
 class Axis {
  public:
   static constexpr std::size_t kN = 3;  // x = [position, velocity, pressure]
   static constexpr std::size_t kR = R;
+  static constexpr bool kFullState = std::is_same_v<Est, FullState>;
   using Ctrl = Controller<Value, Coef, kN, kR>;
+  using Estimator = Est;
+  static constexpr std::size_t kP = detail::EstimatorTraits<Est, Value>::kP;  // measured
+  static_assert(detail::EstimatorTraits<Est, Value>::kFits,
+                "the estimator estimates the axis's 3 states on its value type (its signals are "
+                "the controller's)");
 
   // Bus raw units to controller units, from the codec's factors and the build's scaling.
   struct Gains {
@@ -92,6 +133,19 @@ class Axis {
         plausibility_(cfg),
         supervisor_(cfg) {
     ctrl_.reset();
+  }
+
+  // With an estimator: `measured[j]` is the SENSOR channel (0 position, 1 velocity, 2 pressure)
+  // of the estimator's input y[j] (the generated header's kMeasured), `delay_samples` (0 | 1)
+  // the command delay it was designed for (its kDelaySamples). The estimator starts reset.
+  constexpr Axis(const Ctrl& controller, const Gains& gains, const Scaling<kN, kR>& s,
+                 const Est& estimator, const std::size_t (&measured)[kP], int delay_samples,
+                 const SupervisorConfig& cfg = {}) noexcept requires(!kFullState)
+      : Axis(controller, gains, s, cfg) {
+    est_.est = estimator;
+    for (std::size_t j = 0; j < kP; ++j) est_.measured[j] = measured[j];
+    est_.delay = delay_samples;
+    est_.est.reset();
   }
 
   // Event-driven: consumes one frame; a SENSOR frame runs a cycle. Returns true when `out`
@@ -160,9 +214,19 @@ class Axis {
     if (supervisor_.running()) {
       const protocol::ReferenceMsg& ref = reference_.held();
       Value x[kN];
-      to_values(sample, x);
+      if constexpr (kFullState) {
+        to_values(sample, x);
+      } else {
+        estimate(sample, x);
+      }
       if (ref.counter != sample.counter) ++counters_.reference_stale;
       const auto r = ctrl_.step(x, pos_to_y_(sample.position), gains_.y(ref.position_ref));
+      if constexpr (!kFullState) {
+        // the command the valve holds over this sample: last_u_ (the previous one) still
+        Value y[kP];
+        to_measured(sample, y);
+        est_.est.advance(y, est_.delay != 0 ? last_u_ : r.u);
+      }
       if (r.saturated) ++counters_.saturated;
       c.valve_voltage = gains_.u(r.u);
       c.im_contribution = gains_.u(r.v);
@@ -224,6 +288,9 @@ class Axis {
   [[nodiscard]] constexpr bool running() const noexcept { return supervisor_.running(); }
   [[nodiscard]] constexpr const AxisCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] constexpr const Ctrl& controller() const noexcept { return ctrl_; }
+  [[nodiscard]] constexpr const Est& estimator() const noexcept requires(!kFullState) {
+    return est_.est;
+  }
   [[nodiscard]] constexpr Value last_command() const noexcept { return last_u_; }
   [[nodiscard]] constexpr protocol::E2EState sensor_state() const noexcept {
     return sensor_.state();
@@ -234,6 +301,22 @@ class Axis {
     x[0] = gains_.x[0](s.position);
     x[1] = gains_.x[1](s.velocity);
     x[2] = gains_.x[2](s.pressure);
+  }
+
+  // The estimator's input: the measured channels only (the others are not read).
+  constexpr void to_measured(const protocol::SensorMsg& s, Value (&y)[kP]) const noexcept
+      requires(!kFullState) {
+    for (std::size_t j = 0; j < kP; ++j) {
+      const std::size_t c = est_.measured[j];
+      y[j] = c == 0 ? gains_.x[0](s.position)
+                    : (c == 1 ? gains_.x[1](s.velocity) : gains_.x[2](s.pressure));
+    }
+  }
+  constexpr void estimate(const protocol::SensorMsg& s, Value (&x)[kN]) const noexcept
+      requires(!kFullState) {
+    Value y[kP];
+    to_measured(s, y);
+    est_.est.estimate(y, x);
   }
 
   // The supervisor's decision on the controller. `sample`: this cycle's sample (kStart and
@@ -251,7 +334,13 @@ class Axis {
       case Supervisor::Action::kRecover: ++counters_.recoveries; [[fallthrough]];
       case Supervisor::Action::kStart: {
         Value x[kN];
-        to_values(sample, x);
+        if constexpr (kFullState) {
+          to_values(sample, x);
+        } else {
+          // the estimator restarts from w = 0 (its transient decays at the observer's poles)
+          est_.est.reset();
+          estimate(sample, x);
+        }
         ctrl_.enable(x, Value{});  // the valve holds 0 V in the safe state
         break;
       }
@@ -286,6 +375,7 @@ class Axis {
   AxisCounters counters_{};
   Value last_u_{};
   std::int16_t last_command_raw_ = 0;  // the last COMMAND's valve voltage (raw): the valve holds it
+  [[no_unique_address]] detail::EstimatorStage<Est> est_{};
 };
 
 }  // namespace imptrack::app
