@@ -60,17 +60,18 @@ struct Options : fw::NodeOptions {
   std::string spec_path;
 };
 
-template <typename Value, typename Coef, std::size_t R>
-int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, R>& params,
-        const imptrack::Scaling<3, R>& scaling, imptrack::sil::OutputFile& stats,
-        imptrack::sil::LaunchOptions& launch, const imptrack::sil::RealtimeReport& realtime) {
-  using AxisT = imptrack::app::Axis<Value, Coef, R>;
+// params: ControllerParams, or fw::ObserverParams for a set with the estimator stage.
+template <class Params, std::size_t R>
+int run(const Options& opt, const Params& params, const imptrack::Scaling<3, R>& scaling,
+        imptrack::sil::OutputFile& stats, imptrack::sil::LaunchOptions& launch,
+        const imptrack::sil::RealtimeReport& realtime) {
+  using AxisT = fw::AxisFor<Params>;
   typename AxisT::Ctrl ctrl;
   if (const auto st = fw::make_controller(params, ctrl); st != imptrack::ParamCheck::kOk) {
     std::fprintf(stderr, "imptrack-fw-sil: parameters rejected: %s\n", imptrack::to_string(st));
     return imptrack::sil::kExitRunFailed;  // the build's own parameters: not the user's input
   }
-  AxisT axis = fw::make_axis<Value, Coef, R>(ctrl, scaling);
+  AxisT axis = fw::make_axis(ctrl, params, scaling);
 
   hal::SocketCanPort port;
   if (!imptrack::sil::open_can_port(port, imptrack::sil::can_config(opt.bus.c_str()),

@@ -99,6 +99,12 @@ if(TARGET imptrack_sil_inprocess)
   target_compile_definitions(test_sil_spec PRIVATE
     IMPTRACK_SPEC_DIR="${PROJECT_SOURCE_DIR}/tools/design/specs")
 endif()
+# Output feedback in the SIL path, in process: the observer parameter set beside full state on
+# the linear and the nonlinear plant, and the SENSOR velocity field not read (about a minute).
+if(TARGET imptrack_sil_inprocess)
+  imptrack_add_test(test_sil_observer.cpp LABEL sil LIBS imptrack::sil_inprocess imptrack::model
+                    TIMEOUT 900)
+endif()
 if(TARGET imptrack-sil-inprocess AND TARGET imptrack-fw-sil AND TARGET imptrack-plant)
   imptrack_add_command_test(sil_spec_bad_input LABEL sil TIMEOUT 60
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spec_bad_input.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})

@@ -51,11 +51,11 @@ plant::LoopConfig loop_config(const Settings& s, const char* interface) {
   return cfg;
 }
 
-template <typename Value, typename Coef, std::size_t R>
-Result run_scenario(const Scenario& sc, const Settings& s, const Outputs& o,
-                    const ControllerParams<Value, Coef, 3, R>& params,
+// params: ControllerParams, or fw::ObserverParams for a set with the estimator stage.
+template <class Params, std::size_t R>
+Result run_scenario(const Scenario& sc, const Settings& s, const Outputs& o, const Params& params,
                     const Scaling<3, R>& scaling) {
-  using AxisT = app::Axis<Value, Coef, R>;
+  using AxisT = fw::AxisFor<Params>;
   using NodeT = app::Node<AxisT, Port, hal::inprocess::SimClock>;
   Result r;
   const plant::LoopConfig cfg = loop_config(s, o.interface);
@@ -66,7 +66,7 @@ Result run_scenario(const Scenario& sc, const Settings& s, const Outputs& o,
     r.failure = std::string("firmware parameters rejected: ") + to_string(st);
     return r;
   }
-  AxisT axis = fw::make_axis<Value, Coef, R>(ctrl, scaling);
+  AxisT axis = fw::make_axis(ctrl, params, scaling);
 
   Bus bus(o.interface);
   bus.reset_time_ns(o.log_t0_ns - bus.frame_spacing_ns());  // the boot-up STATUS at log_t0_ns

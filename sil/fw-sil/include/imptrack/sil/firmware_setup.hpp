@@ -18,6 +18,8 @@
 #include "imptrack/app/axis.hpp"
 #include "imptrack/app/node.hpp"
 #include "imptrack/params/hydraulic_1khz.hpp"
+#include "imptrack/params/hydraulic_observer_1khz.hpp"
+#include "imptrack/params/hydraulic_observer_1khz_estimator.hpp"
 #include "imptrack/params/hydraulic_step_sine_1khz.hpp"
 #include "imptrack/params/hydraulic_two_tone_1khz.hpp"
 #include "imptrack/sil/runtime.hpp"
@@ -45,6 +47,10 @@ inline constexpr ParamSet kParamSets[] = {
     {"hydraulic_two_tone_1khz", "hydraulic_two_tone", params::hydraulic_two_tone_1khz::kN,
      params::hydraulic_two_tone_1khz::kR, params::hydraulic_two_tone_1khz::kRateHz,
      params::hydraulic_two_tone_1khz::kDelaySamples},
+    // the shipped gains with position and load pressure only: the velocity from the observer
+    {"hydraulic_observer_1khz", "hydraulic_observer", params::hydraulic_observer_1khz::kN,
+     params::hydraulic_observer_1khz::kR, params::hydraulic_observer_1khz::kRateHz,
+     params::hydraulic_observer_1khz::kDelaySamples},
 };
 
 // The set called `name`, or null.
@@ -120,11 +126,60 @@ decltype(auto) with_arith(const std::string& arith, Fn&& fn) {
 // by the caller, anything else is the default) in the arithmetic `arith` (double | float |
 // fixed; checked by the caller): the floating-point types on unscaled signals, fixed point on
 // the generated per-channel scaling. fn is called with ControllerParams<V, C, 3, R> of the
-// set's R, so it must be generic; it returns the same type for every set.
+// set's R, or ObserverParams for a set with the estimator stage, so it must be generic (AxisFor,
+// make_controller and make_axis take either); it returns the same type for every set.
+// A set with the estimator stage (output feedback): the controller's parameters, the estimator's
+// (the observer header's, in the same arithmetic), its measured SENSOR channels and the command
+// delay it was designed for.
+template <typename Value, typename Coef, std::size_t R, typename ECoef, std::size_t P,
+          std::size_t M>
+struct ObserverParams {
+  const ControllerParams<Value, Coef, 3, R>& ctrl;
+  const EstimatorParams<ECoef, 3, P, M>& est;
+  const std::size_t (&measured)[P];
+  int delay;
+};
+
+// The axis type of a set's parameters (full state, or with the estimator stage).
+template <class Params>
+struct AxisOf;
+template <typename Value, typename Coef, std::size_t R>
+struct AxisOf<ControllerParams<Value, Coef, 3, R>> {
+  using type = app::Axis<Value, Coef, R>;
+};
+template <typename Value, typename Coef, std::size_t R, typename ECoef, std::size_t P,
+          std::size_t M>
+struct AxisOf<ObserverParams<Value, Coef, R, ECoef, P, M>> {
+  using type = app::Axis<Value, Coef, R, StateEstimator<Value, ECoef, 3, P, M>>;
+};
+template <class Params>
+using AxisFor = typename AxisOf<std::remove_cvref_t<Params>>::type;
+
+namespace detail {
+template <const auto& Dbl, const auto& Flt, const auto& Fix, const auto& FixScaling,
+          const auto& EDbl, const auto& EFlt, const auto& EFix, const auto& Measured, int Delay,
+          class Fn>
+decltype(auto) with_observer_arith(const std::string& arith, Fn&& fn) {
+  const auto identity = std::remove_cvref_t<decltype(FixScaling)>::identity();
+  auto bundle = [](const auto& c, const auto& e) { return ObserverParams{c, e, Measured, Delay}; };
+  if (arith == "double") return fn(bundle(Dbl, EDbl), identity);
+  if (arith == "float") return fn(bundle(Flt, EFlt), identity);
+  return fn(bundle(Fix, EFix), FixScaling);
+}
+}  // namespace detail
+
 template <class Fn>
 decltype(auto) with_params(const std::string& set, const std::string& arith, Fn&& fn) {
   namespace ss = params::hydraulic_step_sine_1khz;
   namespace tt = params::hydraulic_two_tone_1khz;
+  namespace oc = params::hydraulic_observer_1khz;
+  namespace ob = params::hydraulic_observer_1khz_estimator;
+  static_assert(ob::kDelaySamples == oc::kDelaySamples && ob::kRateHz == oc::kRateHz);
+  if (set == "hydraulic_observer_1khz") {
+    return detail::with_observer_arith<oc::kDouble, oc::kFloat, oc::kFixed, oc::kFixedScaling,
+                                       ob::kDouble, ob::kFloat, ob::kFixed, ob::kMeasured,
+                                       ob::kDelaySamples>(arith, fn);
+  }
   if (set == "hydraulic_step_sine_1khz") {
     return detail::with_arith<ss::kDouble, ss::kFloat, ss::kFixed, ss::kFixedScaling>(arith, fn);
   }
@@ -150,6 +205,33 @@ app::Axis<Value, Coef, R> make_axis(const typename app::Axis<Value, Coef, R>::Ct
                                     const Scaling<3, R>& scaling) {
   using AxisT = app::Axis<Value, Coef, R>;
   return AxisT(ctrl, AxisT::make_gains(scaling), scaling);
+}
+// Either kind of set: make_controller validates the controller's (and the estimator's)
+// parameters; make_axis(ctrl, params, scaling) is then the set's axis.
+template <typename Value, typename Coef, std::size_t R, typename ECoef, std::size_t P,
+          std::size_t M>
+ParamCheck make_controller(const ObserverParams<Value, Coef, R, ECoef, P, M>& params,
+                           typename app::Axis<Value, Coef, R>::Ctrl& ctrl) {
+  StateEstimator<Value, ECoef, 3, P, M> est;
+  if (const ParamCheck st = decltype(est)::create(params.est, est); st != ParamCheck::kOk)
+    return st;
+  return app::Axis<Value, Coef, R>::Ctrl::create(params.ctrl, ctrl);
+}
+template <typename Value, typename Coef, std::size_t R>
+app::Axis<Value, Coef, R> make_axis(const typename app::Axis<Value, Coef, R>::Ctrl& ctrl,
+                                    const ControllerParams<Value, Coef, 3, R>&,
+                                    const Scaling<3, R>& scaling) {
+  return make_axis<Value, Coef, R>(ctrl, scaling);
+}
+template <typename Value, typename Coef, std::size_t R, typename ECoef, std::size_t P,
+          std::size_t M>
+AxisFor<ObserverParams<Value, Coef, R, ECoef, P, M>> make_axis(
+    const typename app::Axis<Value, Coef, R>::Ctrl& ctrl,
+    const ObserverParams<Value, Coef, R, ECoef, P, M>& params, const Scaling<3, R>& scaling) {
+  using AxisT = AxisFor<ObserverParams<Value, Coef, R, ECoef, P, M>>;
+  typename AxisT::Estimator est;
+  (void)AxisT::Estimator::create(params.est, est);  // validated by make_controller
+  return AxisT(ctrl, AxisT::make_gains(scaling), scaling, est, params.measured, params.delay);
 }
 
 // What a run of the node reports (imptrack-fw-sil --stats).
