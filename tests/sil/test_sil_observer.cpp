@@ -184,6 +184,18 @@ TEST(SilObserver, TheSensorVelocityFieldIsNotRead) {
       << "the noise did not reach a full-state firmware";
 }
 
+// The estimator feeds the command of the delay it was designed for: another delay is refused.
+TEST(SilObserver, ADelayOtherThanTheEstimatorsIsRefused) {
+  ip::Settings set;
+  set.params = "hydraulic_observer_1khz";
+  set.delay = 0;
+  EXPECT_EQ(ip::check(set),
+            "delay: must be 1 with parameter set 'hydraulic_observer_1khz' (its estimator is "
+            "designed for that command delay)");
+  set.params = "hydraulic_1khz";
+  EXPECT_EQ(ip::check(set), "");  // full state: the delay is the run's choice
+}
+
 // The nonlinear plant (every effect on, defaults): figures side by side. Asserted: every run
 // completes, never enters the safe state, |u| within the valve's range, and the observer's worst
 // tail error over the box at most kNonlinearFactor x full state's worst (the hunting limit cycle

@@ -164,6 +164,10 @@ std::string check(const Settings& s) {
     return range("window_s", lim::kWindow.lo, lim::kWindow.hi, "s");
   }
   if (s.delay != 0 && s.delay != 1) return "delay: must be 0 or 1";
+  if (fw::uses_estimator(*set) && s.delay != set->delay) {
+    return "delay: must be " + std::to_string(set->delay) + " with parameter set '" + s.params +
+           "' (its estimator is designed for that command delay)";
+  }
   if (s.arith != "double" && s.arith != "float" && s.arith != "fixed") {
     return "arith: must be double, float or fixed";
   }

@@ -39,6 +39,9 @@ struct ParamSet {
   int delay;
 };
 inline constexpr const char* kDefaultParamSet = "hydraulic_1khz";
+// The set with the estimator stage (output feedback): its estimator feeds the command of the
+// delay it was designed for, so a run must have that delay.
+inline constexpr const char* kObserverParamSet = "hydraulic_observer_1khz";
 inline constexpr ParamSet kParamSets[] = {
     {"hydraulic_1khz", "hydraulic", hp::kN, hp::kR, hp::kRateHz, hp::kDelaySamples},
     {"hydraulic_step_sine_1khz", "hydraulic_step_sine", params::hydraulic_step_sine_1khz::kN,
@@ -48,7 +51,7 @@ inline constexpr ParamSet kParamSets[] = {
      params::hydraulic_two_tone_1khz::kR, params::hydraulic_two_tone_1khz::kRateHz,
      params::hydraulic_two_tone_1khz::kDelaySamples},
     // the shipped gains with position and load pressure only: the velocity from the observer
-    {"hydraulic_observer_1khz", "hydraulic_observer", params::hydraulic_observer_1khz::kN,
+    {kObserverParamSet, "hydraulic_observer", params::hydraulic_observer_1khz::kN,
      params::hydraulic_observer_1khz::kR, params::hydraulic_observer_1khz::kRateHz,
      params::hydraulic_observer_1khz::kDelaySamples},
 };
@@ -59,6 +62,11 @@ inline const ParamSet* find_param_set(std::string_view name) {
     if (name == p.name) return &p;
   }
   return nullptr;
+}
+
+// Whether the set's axis has the estimator stage.
+inline bool uses_estimator(const ParamSet& p) {
+  return std::string_view(p.name) == kObserverParamSet;
 }
 
 // "hydraulic_1khz, hydraulic_step_sine_1khz, ..." (for an unknown name's error).
@@ -175,7 +183,7 @@ decltype(auto) with_params(const std::string& set, const std::string& arith, Fn&
   namespace oc = params::hydraulic_observer_1khz;
   namespace ob = params::hydraulic_observer_1khz_estimator;
   static_assert(ob::kDelaySamples == oc::kDelaySamples && ob::kRateHz == oc::kRateHz);
-  if (set == "hydraulic_observer_1khz") {
+  if (set == kObserverParamSet) {
     return detail::with_observer_arith<oc::kDouble, oc::kFloat, oc::kFixed, oc::kFixedScaling,
                                        ob::kDouble, ob::kFloat, ob::kFixed, ob::kMeasured,
                                        ob::kDelaySamples>(arith, fn);
