@@ -70,7 +70,8 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, R>&
     std::fprintf(stderr, "imptrack-fw-sil: parameters rejected: %s\n", imptrack::to_string(st));
     return imptrack::sil::kExitRunFailed;  // the build's own parameters: not the user's input
   }
-  AxisT axis = fw::make_axis<Value, Coef, R>(ctrl, scaling);
+  AxisT axis = fw::make_axis<Value, Coef, R>(
+      ctrl, scaling, fw::supervisor_config(*fw::find_param_set(opt.params)));  // checked
 
   hal::SocketCanPort port;
   if (!imptrack::sil::open_can_port(port, imptrack::sil::can_config(opt.bus.c_str()),

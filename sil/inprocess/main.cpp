@@ -210,6 +210,10 @@ int run(int argc, char** argv) {
     }
   }
 
+  // The unit of the position (and the error) in the closing line, as imptrack-plant's.
+  const imptrack::protocol::SensorLayout* layout =
+      o.s.spec != nullptr ? plant::spec_sensor_layout(spec) : nullptr;
+  const char* position_unit = layout != nullptr ? layout->x[0].unit : "m";
   int status = imptrack::sil::kExitOk;
   std::int64_t t0 = 0;
   for (std::size_t i = 0; i < scenarios.size(); ++i) {
@@ -239,10 +243,11 @@ int run(int argc, char** argv) {
     const auto& st = r.plant.stats;
     char line[256];
     if (r.ok()) {
-      std::snprintf(line, sizeof line,
-                    "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e m, peak |u| = %.3f V",
-                    sc.name.c_str(), st.steps, o.s.window_s, st.max_abs_error_window,
-                    st.peak_abs_u);
+      std::snprintf(
+          line, sizeof line,
+          "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e %s, peak |u| = %.3f V",
+          sc.name.c_str(), st.steps, o.s.window_s, st.max_abs_error_window, position_unit,
+          st.peak_abs_u);
     } else {
       std::snprintf(line, sizeof line, "imptrack-plant: run failed: %s", r.failure.c_str());
     }

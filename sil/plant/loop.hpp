@@ -57,6 +57,9 @@ struct LoopConfig {
   double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;
   bool zero_on_command_loss = true;  // false: hold the last command
   int command_loss_periods = 5;
+  // The SENSOR frame's layout (a spec's plant: spec_sensor_layout); state i of the plant goes
+  // out as the layout's signal i.
+  const protocol::SensorLayout* sensor_layout = &protocol::kHydraulicSensor;
 };
 
 struct LoopResult {
@@ -205,25 +208,27 @@ class PlantLoop {
     // step. With any noise all three are drawn, so each channel's stream stays the same.
     const bool noisy =
         cfg_.noise_position != 0.0 || cfg_.noise_velocity != 0.0 || cfg_.noise_pressure != 0.0;
-    sen.position = protocol::SensorMsg::kPosition.to_raw(
-        noisy ? x.x_p + cfg_.noise_position * gauss_(rng_) : x.x_p);
-    sen.velocity = protocol::SensorMsg::kVelocity.to_raw(
-        noisy ? x.v_p + cfg_.noise_velocity * gauss_(rng_) : x.v_p);
-    sen.pressure = protocol::SensorMsg::kPressure.to_raw(
-        noisy ? x.p_l + cfg_.noise_pressure * gauss_(rng_) : x.p_l);
+    // The sensor's encoder: the layout's signals (an absent one is not sent).
+    const protocol::SensorLayout& layout = *cfg_.sensor_layout;
+    sen.position =
+        layout.x[0].signal.to_raw(noisy ? x.x_p + cfg_.noise_position * gauss_(rng_) : x.x_p);
+    sen.velocity =
+        layout.x[1].signal.to_raw(noisy ? x.v_p + cfg_.noise_velocity * gauss_(rng_) : x.v_p);
+    sen.pressure =
+        layout.x[2].signal.to_raw(noisy ? x.p_l + cfg_.noise_pressure * gauss_(rng_) : x.p_l);
     protocol::Payload p{};
     protocol::encode(ref, p);
     if constexpr (requires(std::size_t n) { port_.send_many(nullptr, 0, n); }) {
       // Back to back in one call: the firmware is woken once for both.
       hal::CanFrame f[2] = {imptrack::sil::payload_frame(protocol::ReferenceMsg::kId, p), {}};
-      protocol::encode(sen, p);
+      protocol::encode(sen, layout, p);
       f[1] = imptrack::sil::payload_frame(protocol::SensorMsg::kId, p);
       std::size_t failed = 0;
       (void)port_.send_many(f, 2, failed);
       st().send_failures += static_cast<decltype(st().send_failures)>(failed);
     } else {
       send(protocol::ReferenceMsg::kId, p);
-      protocol::encode(sen, p);
+      protocol::encode(sen, layout, p);
       send(protocol::SensorMsg::kId, p);
     }
     ++st().sensor_frames;

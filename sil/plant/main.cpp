@@ -96,6 +96,7 @@ int run(int argc, char** argv) {
     }
     if (app.count("--rate") == 0) o.rate_hz = dspec.rate_hz;
     if (app.count("--delay") == 0) o.delay = dspec.delay;
+    if (app.count("--u-limit") == 0) o.u_limit = dspec.u_limit;  // the plant's input range
   }
   plant::validate(o, app, ck);
   launch.check(ck);
@@ -168,6 +169,7 @@ int run(int argc, char** argv) {
   cfg.noise_pressure = o.noise_pressure;
   cfg.zero_on_command_loss = o.on_command_loss == "zero";
   cfg.command_loss_periods = o.command_loss_periods;
+  if (with_spec) cfg.sensor_layout = plant::spec_sensor_layout(dspec);  // checked above
 
   spec.period_s = 1.0 / o.rate_hz / cfg.substeps;
   if (with_spec) {
@@ -188,7 +190,7 @@ int run(int argc, char** argv) {
     return imptrack::sil::kExitBus;
   }
   port.set_receive_batch(hal::SocketCanPort::kMaxRxBatch);  // it waits through receive() only
-  if (csv.is_open()) plant::write_csv_header(csv.get());
+  if (csv.is_open()) plant::write_csv_header(csv.get(), *cfg.sensor_layout);
 
   plant::PlantLoop<hal::SocketCanPort> loop(cfg, port, *actuator,
                                             csv.is_open() ? csv.get() : nullptr, reference.get());
@@ -211,15 +213,17 @@ int run(int argc, char** argv) {
                             o.realtime ? -1 : o.delay,
                             cfg.steps,
                             actuator->model_name(),
-                            actuator->extremes()};
+                            actuator->extremes(),
+                            cfg.sensor_layout};
   nlohmann::json j = plant::summary_json(info, st, port.stats().rx_kernel_drops, res.grid_overruns,
                                          realtime, failure);
   if (with_spec) j["spec"] = plant::spec_json(dspec, point);
   if (!failure.empty()) std::fprintf(stderr, "imptrack-plant: run failed: %s\n", failure.c_str());
   const int rc = plant::commit_outputs(csv, summary, j, !failure.empty());
   std::fprintf(stderr,
-               "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e m, peak |u| = %.3f V\n",
-               o.name.c_str(), st.steps, o.window_s, st.max_abs_error_window, st.peak_abs_u);
+               "imptrack-plant: %s: %ld steps, max|e| last %.0f s = %.3e %s, peak |u| = %.3f V\n",
+               o.name.c_str(), st.steps, o.window_s, st.max_abs_error_window,
+               cfg.sensor_layout->x[0].unit, st.peak_abs_u);
   return rc;
 }
 

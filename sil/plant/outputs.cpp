@@ -1,12 +1,47 @@
 // imptrack-plant's outputs (outputs.hpp).
 #include "outputs.hpp"
 
+#include <cctype>
 #include <cmath>
+#include <string>
 
 namespace imptrack::plant {
 
-void write_csv_header(std::FILE* f) {
-  std::fprintf(f, "k,t_s,y_r_m,x_p_m,v_p_mps,p_l_pa,f_l_n,u_cmd_v,u_applied_v,e_m\n");
+namespace {
+
+// "rad/s" -> "rad_per_s", "A" -> "a": a column-name suffix.
+std::string unit_suffix(const char* unit) {
+  std::string out;
+  for (const char* c = unit; *c != '\0'; ++c) {
+    if (*c == '/') {
+      out += "_per_";
+    } else if (*c == ' ' || *c == '^') {
+      out += '_';
+    } else {
+      out += static_cast<char>(std::tolower(static_cast<unsigned char>(*c)));
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string csv_header(const protocol::SensorLayout& layout) {
+  if (&layout == &protocol::kHydraulicSensor) {
+    return "k,t_s,y_r_m,x_p_m,v_p_mps,p_l_pa,f_l_n,u_cmd_v,u_applied_v,e_m\n";
+  }
+  // Another plant: the states by the layout's names and units; the disturbance's unit is the
+  // spec's, not known here: "w".
+  const std::string pos = unit_suffix(layout.x[0].unit);
+  std::string h = "k,t_s,y_r_" + pos;
+  for (const protocol::SensorSignal& s : layout.x) {
+    h += std::string(",") + s.state + "_" + unit_suffix(s.unit);
+  }
+  return h + ",w,u_cmd_v,u_applied_v,e_" + pos + "\n";
+}
+
+void write_csv_header(std::FILE* f, const protocol::SensorLayout& layout) {
+  std::fputs(csv_header(layout).c_str(), f);
 }
 
 void write_csv_row(std::FILE* f, const CsvRow& r, bool with_u_cmd) {
@@ -25,33 +60,44 @@ nlohmann::json summary_json(const RunInfo& run, const Stats& st, std::uint32_t k
                             const std::string& failure) {
   const double rms =
       st.n_window > 0 ? std::sqrt(st.sum_sq_window / static_cast<double>(st.n_window)) : 0.0;
-  nlohmann::json j = {{"name", run.name},
-                      {"q", {{"beta", run.q.beta}, {"ktp", run.q.ktp}, {"kf", run.q.kf}}},
-                      {"mode", run.mode},
-                      {"rate_hz", run.rate_hz},
-                      {"time_scale", run.time_scale},
-                      {"delay_samples", run.delay_samples},
-                      {"steps", st.steps},
-                      {"steps_requested", run.steps_requested},
-                      {"max_abs_error_m_last_10s", st.max_abs_error_window},
-                      {"rms_error_m_last_10s", rms},
-                      {"peak_abs_voltage_v", st.peak_abs_u},
-                      {"sensor_frames", st.sensor_frames},
-                      {"command_frames", st.command_frames},
-                      {"commands_matched", st.commands_matched},
-                      {"commands_unmatched", st.commands_unmatched},
-                      {"command_bad_frames", st.command_bad},
-                      {"foreign_frames", st.foreign_frames},
-                      {"command_timeouts", st.timeouts},
-                      {"cycle_timeouts", st.cycle_timeouts},
-                      {"status_bad_frames", st.status_bad},
-                      {"send_failures", st.send_failures},
-                      {"fault_resets", st.fault_resets},
-                      {"command_loss_events", st.command_loss_events},
-                      {"fw_fault_commands", st.fw_fault_commands},
-                      {"kernel_drops", kernel_drops},
-                      {"grid_overruns", grid_overruns},
-                      {"realtime", imptrack::sil::to_json(realtime)}};
+  // The hydraulic axis's error in m (the keys every report reads); another plant's in the unit
+  // of its position signal, named in "units".
+  const bool hydraulic = run.layout == nullptr || run.layout == &protocol::kHydraulicSensor;
+  nlohmann::json j = {
+      {"name", run.name},
+      {"q", {{"beta", run.q.beta}, {"ktp", run.q.ktp}, {"kf", run.q.kf}}},
+      {"mode", run.mode},
+      {"rate_hz", run.rate_hz},
+      {"time_scale", run.time_scale},
+      {"delay_samples", run.delay_samples},
+      {"steps", st.steps},
+      {"steps_requested", run.steps_requested},
+      {hydraulic ? "max_abs_error_m_last_10s" : "max_abs_error_last_10s", st.max_abs_error_window},
+      {hydraulic ? "rms_error_m_last_10s" : "rms_error_last_10s", rms},
+      {"peak_abs_voltage_v", st.peak_abs_u},
+      {"sensor_frames", st.sensor_frames},
+      {"command_frames", st.command_frames},
+      {"commands_matched", st.commands_matched},
+      {"commands_unmatched", st.commands_unmatched},
+      {"command_bad_frames", st.command_bad},
+      {"foreign_frames", st.foreign_frames},
+      {"command_timeouts", st.timeouts},
+      {"cycle_timeouts", st.cycle_timeouts},
+      {"status_bad_frames", st.status_bad},
+      {"send_failures", st.send_failures},
+      {"fault_resets", st.fault_resets},
+      {"command_loss_events", st.command_loss_events},
+      {"fw_fault_commands", st.fw_fault_commands},
+      {"kernel_drops", kernel_drops},
+      {"grid_overruns", grid_overruns},
+      {"realtime", imptrack::sil::to_json(realtime)}};
+  if (!hydraulic) {
+    nlohmann::json units = nlohmann::json::object();
+    units["sensor_layout"] = run.layout->name;
+    units["error"] = run.layout->x[0].unit;
+    for (const protocol::SensorSignal& s : run.layout->x) units[s.state] = s.unit;
+    j["units"] = units;
+  }
   j["plant_model"] = run.plant_model;
   if (run.extremes != nullptr) {
     const model::ActuatorExtremes& e = *run.extremes;

@@ -10,6 +10,7 @@
 
 #include "imptrack/model/actuator.hpp"
 #include "imptrack/model/hydraulic.hpp"
+#include "imptrack/protocol/messages.hpp"
 #include "imptrack/sil/cli.hpp"
 #include "imptrack/sil/runtime.hpp"
 
@@ -45,7 +46,11 @@ struct CsvRow {
   double e;
 };
 
-void write_csv_header(std::FILE* f);
+// The CSV's first line: the hydraulic columns (k,t_s,y_r_m,x_p_m,...) for the hydraulic layout,
+// else the layout's state names and units (k,t_s,y_r_rad,theta_rad,omega_rad_per_s,i_a_a,w,...).
+std::string csv_header(const protocol::SensorLayout& layout);
+void write_csv_header(std::FILE* f,
+                      const protocol::SensorLayout& layout = protocol::kHydraulicSensor);
 // with_u_cmd false (realtime, where the period's command is not known when the row is
 // written): the u_cmd column says "nan".
 void write_csv_row(std::FILE* f, const CsvRow& r, bool with_u_cmd);
@@ -61,9 +66,11 @@ struct RunInfo {
   long steps_requested;
   const char* plant_model = "linear";                 // "linear" | "nonlinear"
   const model::ActuatorExtremes* extremes = nullptr;  // the nonlinear plant's figures
+  const protocol::SensorLayout* layout = nullptr;     // null: the hydraulic one
 };
 
-// The summary JSON; "status" is "ok" or "failed" with "reason" (failure non-empty);
+// The summary JSON (the error keys and "units" by the layout: summary_json in outputs.cpp);
+// "status" is "ok" or "failed" with "reason" (failure non-empty);
 // "plant_model", and for a plant with chambers "nonlinear": chamber pressure ranges, time with
 // the spool at its stroke limit, time at the cavitation clamp, end-stop contacts.
 nlohmann::json summary_json(const RunInfo& run, const Stats& st, std::uint32_t kernel_drops,

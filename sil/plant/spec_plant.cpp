@@ -31,27 +31,43 @@ model::DiscretePlant discretise(const design::Spec& s, const std::vector<double>
 
 }  // namespace
 
+const protocol::SensorLayout* spec_sensor_layout(const design::Spec& s) {
+  std::vector<const char*> names;
+  for (const std::string& n : s.states) names.push_back(n.c_str());
+  return protocol::find_sensor_layout(names.data(), names.size());
+}
+
 std::string spec_sensor_problem(const design::Spec& s) {
   const std::string head = "spec '" + s.name + "' (" + s.source + "): ";
   if (s.n() != 3) {
-    return head + "plant.states: the SENSOR frame carries 3 states (x_p, v_p, P_L), the spec has " +
+    return head + "plant.states: the SENSOR frame carries 3 states, the spec has " +
            std::to_string(s.n());
   }
-  // y = x_p for every q: c constant [1 0 0].
+  const protocol::SensorLayout* layout = spec_sensor_layout(s);
+  if (layout == nullptr) {
+    std::string known;
+    for (const protocol::SensorLayout* l : protocol::kSensorLayouts) {
+      known += std::string(known.empty() ? "" : "; ") + l->name + ": [" + l->x[0].state + ", " +
+               l->x[1].state + ", " + l->x[2].state + "]";
+    }
+    return head + "plant.states [" + s.states[0] + ", " + s.states[1] + ", " + s.states[2] +
+           "]: no SENSOR layout carries these states (" + known + ")";
+  }
+  // y = x_0 for every q: c constant [1 0 0].
   const double want[3] = {1.0, 0.0, 0.0};
   for (std::size_t i = 0; i < 3; ++i) {
     if (!s.c[i].is_constant() || s.c[i].constant_term().lower() != want[i] ||
         s.c[i].constant_term().upper() != want[i]) {
-      return head + "plant.c[" + std::to_string(i) +
-             "]: the firmware measures y = x_p, so c must be [1, 0, 0]";
+      return head + "plant.c[" + std::to_string(i) + "]: the firmware measures y = " + s.states[0] +
+             ", so c must be [1, 0, 0]";
     }
   }
-  // The position the SENSOR frame can carry (22 bits signed): a reference beyond it cannot be
-  // tracked on the bus.
-  const double range = protocol::SensorMsg::kPosition.factor * ((1 << 21) - 1);
+  // The position the SENSOR frame can carry: a reference beyond it cannot be tracked on the bus.
+  const protocol::SensorSignal& pos = layout->x[0];
+  const double range = pos.signal.max_physical();
   if (!s.ref_class.x0.empty() && !(std::fabs(s.ref_class.x0[0]) <= range)) {
-    return head + "reference: y_r(0) = " + number(s.ref_class.x0[0]) +
-           " m is beyond the SENSOR frame's position range +-" + number(range) + " m";
+    return head + "reference: y_r(0) = " + number(s.ref_class.x0[0]) + " " + pos.unit +
+           " is beyond the SENSOR frame's position range +-" + number(range) + " " + pos.unit;
   }
   return {};
 }

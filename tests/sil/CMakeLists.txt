@@ -103,8 +103,9 @@ if(TARGET imptrack-sil-inprocess AND TARGET imptrack-fw-sil AND TARGET imptrack-
   imptrack_add_command_test(sil_spec_bad_input LABEL sil TIMEOUT 60
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spec_bad_input.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 endif()
-# The spec-driven SIL over the real vcan is the in-process one: the step + sine spec, nominal and
-# v2, 20 s each, CSVs byte for byte and logs frame for frame (about a minute in the TCG VM).
+# The spec-driven SIL over the real vcan is the in-process one: the step + sine spec (nominal,
+# v2), the two-tone spec (v5) and the DC motor (v2), 20 s each in one VM boot, CSVs byte for byte
+# and logs frame for frame (spec_equivalence.sh prints the VM's time).
 if(TARGET imptrack-sil-inprocess AND TARGET imptrack-fw-sil AND TARGET imptrack-plant)
   imptrack_add_command_test(sil_spec_equivalence LABEL sil TIMEOUT 1200
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spec_equivalence.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}

@@ -45,12 +45,21 @@ sed '0,/^name = .*/s//name = "hydraulic_two_tone"/' "$ss" > "$tmp/renamed.toml"
 expect "r: the spec's internal model has order 3, the parameters' 4" -- \
   "$fw" --params hydraulic_two_tone_1khz --spec "$tmp/renamed.toml"
 [[ ! -e $tmp/o1 && ! -e $tmp/o2 && ! -e $tmp/o3 && ! -e $tmp/o4 ]] || { echo "FAIL: a refused run wrote its --out"; fail=1; }
-# The listing: one line per set with n, r, rate, delay and the spec's name.
+# The DC motor's set runs its own SENSOR layout: not on the paper's plant, not with a hydraulic
+# spec.
+expect "params: the set 'dc_motor_1khz' is for the SENSOR layout 'dc_motor'" -- \
+  "$inproc" --out "$tmp/o5" --params dc_motor_1khz nominal
+expect "name: the parameters were synthesised for spec 'dc_motor'" -- \
+  "$fw" --params dc_motor_1khz --spec "$ss"
+[[ ! -e $tmp/o5 ]] || { echo "FAIL: a refused run wrote its --out"; fail=1; }
+# The listing: one line per set with n, r, rate, delay, the spec's name and the SENSOR layout.
 "$fw" --list-params > "$tmp/list" || fail=1
-grep -qx 'hydraulic_two_tone_1khz n=3 r=4 rate=1000 delay=1 spec=hydraulic_two_tone' "$tmp/list" \
+grep -qx 'hydraulic_two_tone_1khz n=3 r=4 rate=1000 delay=1 spec=hydraulic_two_tone layout=hydraulic' "$tmp/list" \
+  || { echo "FAIL: --list-params:"; cat "$tmp/list"; fail=1; }
+grep -qx 'dc_motor_1khz n=3 r=3 rate=1000 delay=1 spec=dc_motor layout=dc_motor' "$tmp/list" \
   || { echo "FAIL: --list-params:"; cat "$tmp/list"; fail=1; }
 # Each set's spec name is the one its generated header states.
-while read -r name _ _ _ _ spec; do
+while read -r name _ _ _ _ spec _; do
   grep -q "(spec '${spec#spec=}')" "$src/firmware/include/imptrack/params/$name.hpp" \
     || { echo "FAIL: $name.hpp does not state spec '${spec#spec=}'"; fail=1; }
 done < "$tmp/list"

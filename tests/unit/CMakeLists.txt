@@ -11,7 +11,8 @@ imptrack_add_test(test_nonlinear_actuator.cpp LABEL unit LIBS imptrack::firmware
 imptrack_add_test(test_nonlinear_checks.cpp LABEL unit LIBS imptrack::model imptrack::sil_inprocess)
 imptrack_add_test(test_protocol.cpp LABEL unit LIBS imptrack::firmware)
 target_compile_definitions(test_protocol PRIVATE
-  IMPTRACK_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/imptrack.dbc")
+  IMPTRACK_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/imptrack.dbc"
+  IMPTRACK_PROTOCOL_DIR="${PROJECT_SOURCE_DIR}/firmware/protocol")
 imptrack_add_test(test_e2e.cpp LABEL unit LIBS imptrack::firmware)
 imptrack_add_test(test_wide_mul.cpp LABEL unit LIBS imptrack::firmware)
 if(EXISTS "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp")

@@ -152,10 +152,10 @@ struct Rig {
   NodeConfig cfg;
   Node<AxisD, ScriptedPort, FakeClock> node;
 
-  explicit Rig(NodeConfig c)
+  explicit Rig(NodeConfig c, const SupervisorConfig& sup = {})
       : port(bus, clock),
-        axis(make_controller(), AxisD::make_gains(Scaling<3, 2>::identity()),
-             Scaling<3, 2>::identity()),
+        axis(make_controller(), AxisD::make_gains(Scaling<3, 2>::identity(), *sup.sensor_layout),
+             Scaling<3, 2>::identity(), sup),
         cfg(c),
         node(axis, port, clock, cfg) {
     clock.set_realtime_offset_ns(kRealOffset);
@@ -271,6 +271,56 @@ TEST(Node, LockstepAnswersEverySensorAtOnceAndBeatsEveryHundredCycles) {
   EXPECT_EQ(ids[0], StatusMsg::kId);
   EXPECT_EQ(ids[100], CommandMsg::kId);
   EXPECT_EQ(ids[101], StatusMsg::kId);
+}
+
+// The hydraulic layout without its pressure signal: a sensor set that provides x_p and v_p.
+constexpr SensorLayout kNoPressure{
+    "hydraulic_no_pressure",
+    {kHydraulicSensor.x[0],
+     kHydraulicSensor.x[1],
+     {"Pressure", "P_L", "Pa", kHydraulicSensor.x[2].signal, false}}};
+
+TEST(Node, RefusesToStartWhenTheLayoutLacksASignalTheParametersNeed) {
+  // Full-state feedback needs all three; the layout provides two: the boot-up STATUS already
+  // says FAULT with kSensorLayout, every SENSOR gets the null command in FAULT, and neither the
+  // first EnableRequest nor a fault reset (its rising edge) starts the controller.
+  EXPECT_EQ(kNoPressure.missing(kAllSignals), signal_bit(2));
+  Rig r(config(NodeMode::kLockstep), supervisor_config(kNoPressure, kHydraulicLimits, kAllSignals));
+  for (int k = 0; k < 120; ++k) {
+    const bool enable = k < 40 || k >= 41;  // a fault reset at k = 41
+    r.port.at(1001 * kMs + k * kMs, reference(static_cast<std::uint8_t>(k), enable));
+    r.port.at(1001 * kMs + k * kMs, sensor(static_cast<std::uint8_t>(k)));
+  }
+  EXPECT_EQ(r.node.run(never()), NodeExit::kIdle);
+  const auto st = r.sent(StatusMsg::kId);
+  ASSERT_GE(st.size(), 2u);
+  for (const auto& s : st) {
+    const StatusMsg m = status_of(s.f);
+    EXPECT_EQ(m.state, ControllerState::kFault);
+    EXPECT_EQ(m.fault_code, static_cast<std::uint16_t>(FaultCode::kSensorLayout));
+  }
+  const auto cmds = r.sent(CommandMsg::kId);
+  ASSERT_EQ(cmds.size(), 120u);
+  for (const auto& c : cmds) {
+    CommandMsg cm;
+    ASSERT_EQ(decode(c.f.data.data(), c.f.len, cm), DecodeError::kOk);
+    EXPECT_EQ(cm.state, ControllerState::kFault);
+    EXPECT_EQ(cm.valve_voltage, 0);
+  }
+  EXPECT_FALSE(r.axis.running());
+  EXPECT_EQ(r.axis.fault(), FaultCode::kSensorLayout);
+  EXPECT_EQ(r.axis.counters().safe_state_entries, 0u);  // never left the safe state
+}
+
+TEST(Node, StartsWhenTheLayoutProvidesEverySignalTheParametersNeed) {
+  // The same layout with parameters that need position and velocity only: no refusal, and the
+  // absent pressure decodes as 0.
+  Rig r(config(NodeMode::kLockstep),
+        supervisor_config(kNoPressure, kHydraulicLimits, signal_bit(0) | signal_bit(1)));
+  r.stream(1001 * kMs, kMs, 50);
+  EXPECT_EQ(r.node.run(never()), NodeExit::kIdle);
+  EXPECT_EQ(r.axis.fault(), FaultCode::kNone);
+  EXPECT_TRUE(r.axis.running());
 }
 
 TEST(Node, LockstepStatusCountsErrorFramesAndStopsWhenTheBusGoes) {

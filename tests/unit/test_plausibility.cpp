@@ -27,10 +27,10 @@ constexpr std::int32_t raw(double physical, double factor) {
 }
 
 const SupervisorConfig kCfg{};
-const std::int32_t kPosLimit = raw(kCfg.position_limit_m, SensorMsg::kPosition.factor);
-const std::int32_t kVelLimit = raw(kCfg.velocity_limit_mps, SensorMsg::kVelocity.factor);
-const std::int32_t kPresLimit = raw(kCfg.pressure_limit_pa, SensorMsg::kPressure.factor);
-const std::int32_t kStep = raw(kCfg.max_position_step_m, SensorMsg::kPosition.factor);
+const std::int32_t kPosLimit = raw(kCfg.limits.state[0], SensorMsg::kPosition.factor);
+const std::int32_t kVelLimit = raw(kCfg.limits.state[1], SensorMsg::kVelocity.factor);
+const std::int32_t kPresLimit = raw(kCfg.limits.state[2], SensorMsg::kPressure.factor);
+const std::int32_t kStep = raw(kCfg.limits.max_position_step, SensorMsg::kPosition.factor);
 
 TEST(Plausibility, LimitsAreConvertedToRawUnitsAndSaturate) {
   EXPECT_GT(kStep, 0);
@@ -96,14 +96,14 @@ TEST(Plausibility, AnImplausibleSampleIsThePreviousOfTheNextCheck) {
 
 // The stuck check: identical samples are a fault only under excitation, the valve command
 // summed over a block of `stuck_block_cycles` identical samples differing from the previous
-// block's sum by more than `stuck_excitation` (raw command x cycles).
+// block's sum by more than `limits.stuck_excitation` (raw command x cycles).
 constexpr int kBlock = 25;
 constexpr std::int32_t kExcitation = 80;
 
 TEST(Plausibility, StuckThresholdFollowsFromThePlantAndTheLsbs) {
   static_assert(stuck_excitation_bound(1e-3, kBlock) == kExcitation);
   EXPECT_EQ(kCfg.stuck_block_cycles, kBlock);
-  EXPECT_EQ(kCfg.stuck_excitation, kExcitation);
+  EXPECT_EQ(kCfg.limits.stuck_excitation, kExcitation);
   // The leakage term grows with the block's duration; the LSB terms shrink with the period.
   EXPECT_GT(stuck_excitation_bound(1e-3, 50), kExcitation);
   EXPECT_GT(stuck_excitation_bound(0.5e-3, kBlock), kExcitation);
@@ -224,6 +224,41 @@ TEST(Plausibility, StuckCheckCanBeDisabled) {
   for (int i = 0; i < 1000; ++i) {
     ASSERT_TRUE(off.check(s, E2ECheck::kOk, 0, static_cast<std::int16_t>(10 * i))) << i;
   }
+}
+
+TEST(Plausibility, HydraulicDefaultsAreTheHydraulicLayoutsLimits) {
+  // The default configuration is the hydraulic axis's, bit for bit as before the layouts.
+  EXPECT_EQ(kCfg.sensor_layout, &kHydraulicSensor);
+  EXPECT_EQ(kPosLimit, 1500000);  // 0.15 m / 1e-7 m
+  EXPECT_EQ(kVelLimit, 3750);     // 0.75 m/s / 2e-4 m/s
+  EXPECT_EQ(kPresLimit, 60000);   // 15 MPa / 250 Pa
+  EXPECT_EQ(kStep, 10000);        // 1 mm / 1e-7 m
+}
+
+TEST(Plausibility, DcMotorLimitsInItsLayoutsUnits) {
+  const SupervisorConfig cfg = supervisor_config(kDcMotorSensor, kDcMotorLimits, kAllSignals);
+  Plausibility p{cfg};
+  // 2 rad at 1 urad, 480 rad/s at 4 mrad/s, 6.5 A at 4 mA: within the layout's ranges.
+  const std::int32_t pos = raw(2.0, 1e-6), vel = raw(480.0, 4e-3), cur = raw(6.5, 4e-3);
+  EXPECT_EQ(pos, 2000000);
+  EXPECT_EQ(vel, 120000);
+  EXPECT_EQ(cur, 1625);
+  for (const SensorSignal& s : kDcMotorSensor.x) EXPECT_TRUE(s.present);
+  EXPECT_LT(pos, signed_max(kDcMotorSensor.x[0].signal.len));
+  EXPECT_LT(vel, signed_max(kDcMotorSensor.x[1].signal.len));
+  EXPECT_LT(cur, signed_max(kDcMotorSensor.x[2].signal.len));
+  // 1.5 rad, 400 rad/s, 5 A: plausible for the motor (each far outside the hydraulic limits in
+  // the motor's raw units); one LSB over a limit is not.
+  EXPECT_TRUE(p.check(sample(1500000, 100000, 1250), E2ECheck::kWrongSequence, 0));
+  EXPECT_FALSE(p.check(sample(pos + 1, 0, 0), E2ECheck::kWrongSequence, 0));
+  EXPECT_FALSE(p.check(sample(0, vel + 1, 0), E2ECheck::kWrongSequence, 0));
+  EXPECT_FALSE(p.check(sample(0, 0, -cur - 1), E2ECheck::kWrongSequence, 0));
+  // Rate of change: 0.5 rad per cycle.
+  EXPECT_TRUE(p.check(sample(0), E2ECheck::kWrongSequence, 0));
+  EXPECT_TRUE(p.check(sample(500000), E2ECheck::kOk, 0));
+  EXPECT_FALSE(p.check(sample(1000001), E2ECheck::kOk, 0));
+  // The motor's stuck threshold (config.hpp): 2 x 5.26e-4 V s / 5e-7 V s, rounded up.
+  EXPECT_EQ(kDcMotorLimits.stuck_excitation, 2105);
 }
 
 }  // namespace

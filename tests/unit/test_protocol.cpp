@@ -1,5 +1,6 @@
 // The codec against the DBC file (one description of the frames), CRC-8 SAE J1850 check values,
 // round trips, clamping, and rejection of corrupted or short frames.
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -16,6 +17,9 @@
 #ifndef IMPTRACK_DBC_PATH
 #error "IMPTRACK_DBC_PATH must name firmware/protocol/imptrack.dbc"
 #endif
+#ifndef IMPTRACK_PROTOCOL_DIR
+#error "IMPTRACK_PROTOCOL_DIR must name firmware/protocol"
+#endif
 
 namespace imptrack::protocol {
 namespace {
@@ -27,9 +31,9 @@ struct DbcSignal {
 };
 
 // A minimal reader of the SG_ lines, enough to cross-check the codec's constants.
-std::map<std::string, DbcSignal> read_dbc_signals() {
-  std::ifstream in(IMPTRACK_DBC_PATH);
-  EXPECT_TRUE(in.good()) << IMPTRACK_DBC_PATH;
+std::map<std::string, DbcSignal> read_dbc_signals(const std::string& path = IMPTRACK_DBC_PATH) {
+  std::ifstream in(path);
+  EXPECT_TRUE(in.good()) << path;
   std::map<std::string, DbcSignal> out;
   std::string line, message;
   const std::regex bo(R"(^BO_\s+(\d+)\s+(\w+):)");
@@ -73,6 +77,113 @@ TEST(Protocol, CodecMatchesTheDbcFile) {
     EXPECT_EQ(ctr.len, kCounterLen);
   }
   EXPECT_EQ(dbc.at("COMMAND.SensorCounter").start, CommandMsg::kSensorCounterStart);
+}
+
+// A layout's DBC: imptrack.dbc for the hydraulic layout, imptrack_<layout>.dbc for another.
+std::string layout_dbc(const SensorLayout& l) {
+  const std::string dir = IMPTRACK_PROTOCOL_DIR;
+  return &l == &kHydraulicSensor ? std::string(IMPTRACK_DBC_PATH)
+                                 : dir + "/imptrack_" + l.name + ".dbc";
+}
+
+// The DBC's unit of a signal ("m/s" from `SG_ ... "m/s" FIRMWARE`), empty when not found.
+std::string dbc_unit(const std::string& path, const std::string& message,
+                     const std::string& signal) {
+  std::ifstream in(path);
+  std::string line, current;
+  const std::regex bo(R"(^BO_\s+(\d+)\s+(\w+):)");
+  const std::regex sg(R"re(^\s*SG_\s+(\w+)\s*:.*"([^"]*)")re");
+  std::smatch m;
+  while (std::getline(in, line)) {
+    if (std::regex_search(line, m, bo)) current = m[2];
+    if (current == message && std::regex_search(line, m, sg) && m[1] == signal) return m[2];
+  }
+  return {};
+}
+
+TEST(Protocol, EverySensorLayoutMatchesItsDbcFile) {
+  for (const SensorLayout* l : kSensorLayouts) {
+    const std::string path = layout_dbc(*l);
+    const auto dbc = read_dbc_signals(path);
+    SCOPED_TRACE(path);
+    std::size_t sensor_signals = 0;
+    for (const auto& [name, s] : dbc) {
+      if (name.rfind("SENSOR.", 0) == 0) ++sensor_signals;
+    }
+    std::size_t present = 0;
+    for (const SensorSignal& s : l->x) {
+      const std::string name = std::string("SENSOR.") + s.name;
+      // Present in the layout exactly when the DBC carries it: the DBC says what the sensor
+      // set provides.
+      EXPECT_EQ(dbc.count(name) == 1, s.present) << name;
+      if (!s.present) continue;
+      ++present;
+      expect_signal(dbc, name, s.signal);
+      EXPECT_EQ(dbc_unit(path, "SENSOR", s.name), s.unit) << name;
+    }
+    EXPECT_EQ(sensor_signals, present + 2) << "SENSOR signals besides Crc, AliveCounter";
+    // Every other frame is the protocol's, as imptrack.dbc has it.
+    expect_signal(dbc, "REFERENCE.PositionRef", ReferenceMsg::kPositionRef);
+    expect_signal(dbc, "COMMAND.ValveVoltage", CommandMsg::kValveVoltage);
+    expect_signal(dbc, "COMMAND.ImContribution", CommandMsg::kImContribution);
+    const auto base = read_dbc_signals();
+    for (const auto& [name, s] : base) {
+      if (name.rfind("SENSOR.", 0) == 0 && name != "SENSOR.Crc" && name != "SENSOR.AliveCounter") {
+        continue;
+      }
+      ASSERT_TRUE(dbc.count(name)) << name;
+      EXPECT_EQ(dbc.at(name).start, s.start) << name;
+      EXPECT_EQ(dbc.at(name).len, s.len) << name;
+      EXPECT_EQ(dbc.at(name).is_signed, s.is_signed) << name;
+      EXPECT_DOUBLE_EQ(dbc.at(name).factor, s.factor) << name;
+    }
+  }
+}
+
+TEST(Protocol, SensorLayoutsRoundTripEveryPresentSignalAndOnlyThose) {
+  for (const SensorLayout* l : kSensorLayouts) {
+    SCOPED_TRACE(l->name);
+    SensorMsg m;
+    m.counter = 9;
+    std::uint64_t bits = 0;
+    for (std::size_t i = 0; i < kSensorStates; ++i) {
+      const Signal& s = l->x[i].signal;
+      m.set_raw(i, static_cast<std::int32_t>(signed_min(s.len) + static_cast<std::int64_t>(i) + 1));
+      if (l->x[i].present) bits |= bit_mask(s.len) << s.start;
+    }
+    EXPECT_EQ(bits & bit_mask(12), 0u) << "a signal overlaps the CRC or the counter";
+    Payload p{};
+    encode(m, *l, p);
+    SensorMsg back;
+    ASSERT_EQ(decode(p, kFrameLen, *l, back), DecodeError::kOk);
+    EXPECT_EQ(back.counter, 9);
+    for (std::size_t i = 0; i < kSensorStates; ++i) {
+      EXPECT_EQ(back.raw(i), l->x[i].present ? m.raw(i) : 0) << i;
+    }
+  }
+  // The hydraulic layout is the frame of the codec without a layout, bit for bit.
+  SensorMsg m;
+  m.position = -1234567;
+  m.velocity = 2345;
+  m.pressure = -45678;
+  Payload a{}, b{};
+  encode(m, a);
+  encode(m, kHydraulicSensor, b);
+  for (std::size_t i = 0; i < kFrameLen; ++i) EXPECT_EQ(a[i], b[i]) << i;
+}
+
+TEST(Protocol, DcMotorLayoutCoversTheSpecsPhysicsAtItsResolution) {
+  const SensorLayout& l = kDcMotorSensor;
+  EXPECT_EQ(find_sensor_layout(std::array<const char*, 3>{"theta", "omega", "i_a"}.data(), 3), &l);
+  EXPECT_EQ(find_sensor_layout(std::array<const char*, 3>{"x_p", "v_p", "P_L"}.data(), 3),
+            &kHydraulicSensor);
+  EXPECT_EQ(find_sensor_layout(std::array<const char*, 3>{"x_p", "v_p", "q"}.data(), 3), nullptr);
+  // dc_motor.toml: y_r = 1 + 0.5 sin t (0.5..1.5 rad), 12 V, K = 0.0274 V s/rad, R >= 4 ohm.
+  EXPECT_GT(l.x[0].signal.max_physical(), 2.0);
+  EXPECT_LE(l.x[0].signal.factor, 1e-3 / 1000);                  // 1/1000 of the 1 mrad tail limit
+  EXPECT_GT(l.x[1].signal.max_physical(), 12.0 / 0.0274);        // no-load speed at 12 V
+  EXPECT_GT(l.x[2].signal.max_physical(), (12.0 + 12.0) / 4.0);  // reversal at no-load speed
+  EXPECT_NEAR(l.x[0].signal.to_physical(l.x[0].signal.to_raw(1.2345678)), 1.2345678, 0.5e-6);
 }
 
 // BO_ lines: message name -> CAN ID.

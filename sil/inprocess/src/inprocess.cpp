@@ -41,11 +41,14 @@ plant::LoopConfig loop_config(const Settings& s, const char* interface) {
   cfg.delay = s.delay;
   cfg.ref_amplitude = s.ref_amplitude;
   cfg.ref_omega = s.ref_omega;
-  cfg.u_limit = s.u_limit;
+  // A spec's plant takes the spec's input range (its target.u_limit), as imptrack-plant does.
+  cfg.u_limit = s.spec != nullptr ? s.spec->u_limit : s.u_limit;
   cfg.noise_seed = s.noise_seed;
   cfg.noise_position = s.noise_position;
   cfg.noise_velocity = s.noise_velocity;
   cfg.noise_pressure = s.noise_pressure;
+  // The plant's sensor: the spec's layout (the parameter set's, as check() made sure).
+  if (s.spec != nullptr) cfg.sensor_layout = plant::spec_sensor_layout(*s.spec);
   // Simulated time does not pass while the plant waits (the pump answers at once or never):
   // the timeouts only bound a wait that cannot happen here.
   return cfg;
@@ -66,7 +69,8 @@ Result run_scenario(const Scenario& sc, const Settings& s, const Outputs& o,
     r.failure = std::string("firmware parameters rejected: ") + to_string(st);
     return r;
   }
-  AxisT axis = fw::make_axis<Value, Coef, R>(ctrl, scaling);
+  const fw::ParamSet& set = *fw::find_param_set(s.params);  // checked
+  AxisT axis = fw::make_axis<Value, Coef, R>(ctrl, scaling, fw::supervisor_config(set));
 
   Bus bus(o.interface);
   bus.reset_time_ns(o.log_t0_ns - bus.frame_spacing_ns());  // the boot-up STATUS at log_t0_ns
@@ -98,7 +102,7 @@ Result run_scenario(const Scenario& sc, const Settings& s, const Outputs& o,
                                                            1.0 / s.rate_hz);
   }
   const std::unique_ptr<model::ActuatorPlant> actuator = plant::make_plant(spec);
-  if (o.csv != nullptr) plant::write_csv_header(o.csv);
+  if (o.csv != nullptr) plant::write_csv_header(o.csv, *cfg.sensor_layout);
   plant::PlantLoop<Port> loop(cfg, plant_port, *actuator, o.csv, reference.get());
 
   node.start();  // the boot-up STATUS the plant waits for
@@ -139,6 +143,10 @@ std::string check(const Settings& s) {
   const fw::ParamSet* set = fw::find_param_set(s.params);
   if (set == nullptr) {
     return "params: unknown parameter set '" + s.params + "'; known: " + fw::param_set_names();
+  }
+  if (s.spec == nullptr && set->layout != &protocol::kHydraulicSensor) {
+    return "params: the set '" + s.params + "' is for the SENSOR layout '" + set->layout->name +
+           "' (spec '" + set->spec + "'): it runs with that spec only";
   }
   if (s.spec != nullptr) {
     if (std::string why = plant::spec_sensor_problem(*s.spec); !why.empty()) {
@@ -238,7 +246,8 @@ nlohmann::json plant_summary_json(const Scenario& scenario, const Settings& s, c
       s.delay,
       r.steps_requested,
       plant::plant_model_name(s.plant_model),
-      r.has_extremes ? &r.extremes : nullptr};
+      r.has_extremes ? &r.extremes : nullptr,
+      s.spec != nullptr ? plant::spec_sensor_layout(*s.spec) : nullptr};
   nlohmann::json j = plant::summary_json(info, r.plant.stats, r.plant_kernel_drops,
                                          r.plant.grid_overruns, RealtimeReport{}, r.failure);
   j["bus"] = "inprocess";

@@ -69,14 +69,16 @@ class Axis {
     ValueToRaw<Value> u;
   };
 
-  static constexpr Gains make_gains(const Scaling<kN, kR>& s) noexcept {
+  // `layout`: the SENSOR layout of the parameter set (the same as SupervisorConfig's).
+  static constexpr Gains make_gains(
+      const Scaling<kN, kR>& s,
+      const protocol::SensorLayout& layout = protocol::kHydraulicSensor) noexcept {
     using protocol::CommandMsg;
     using protocol::ReferenceMsg;
-    using protocol::SensorMsg;
     Gains g{};
-    g.x[0] = RawToValue<Value>(SensorMsg::kPosition.factor / s.x[0]);
-    g.x[1] = RawToValue<Value>(SensorMsg::kVelocity.factor / s.x[1]);
-    g.x[2] = RawToValue<Value>(SensorMsg::kPressure.factor / s.x[2]);
+    for (std::size_t i = 0; i < kN; ++i) {
+      g.x[i] = RawToValue<Value>(layout.x[i].signal.factor / s.x[i]);
+    }
     g.y = RawToValue<Value>(ReferenceMsg::kPositionRef.factor / s.y);
     g.u = ValueToRaw<Value>(s.u / CommandMsg::kValveVoltage.factor);
     return g;
@@ -86,12 +88,16 @@ class Axis {
                  const SupervisorConfig& cfg = {}) noexcept
       : ctrl_(controller),
         gains_(gains),
-        pos_to_y_(RawToValue<Value>(protocol::SensorMsg::kPosition.factor / s.y)),
-        sensor_(cfg.e2e),
+        pos_to_y_(RawToValue<Value>(cfg.sensor_layout->x[0].signal.factor / s.y)),
+        sensor_(cfg.e2e, *cfg.sensor_layout),
         reference_(cfg.e2e),
         plausibility_(cfg),
         supervisor_(cfg) {
     ctrl_.reset();
+    // A parameter set needing a signal the layout does not provide never runs.
+    if (cfg.sensor_layout->missing(cfg.required_signals) != 0) {
+      supervisor_.refuse(FaultCode::kSensorLayout);
+    }
   }
 
   // Event-driven: consumes one frame; a SENSOR frame runs a cycle. Returns true when `out`

@@ -1,6 +1,7 @@
 // Plausibility stage of the axis application: is a new SENSOR sample physically possible?
 //
-//   range           |position|, |velocity|, |pressure| within the configured limits;
+//   range           |x_0|, |x_1|, |x_2| (the hydraulic axis's position, velocity, pressure) within
+//                   the configured limits of the sensor layout (config.hpp, SensorLimits);
 //   rate of change  the position step since the previous sample within the configured maximum
 //                   per cycle, times the number of periods since that sample (lost samples
 //                   widen the limit: OK_SOME_LOST); after WRONG_SEQUENCE there is no previous
@@ -25,6 +26,7 @@
 // Execution context: the control task, once per new sample; no allocation, bounded time.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include "imptrack/app/config.hpp"
@@ -36,13 +38,15 @@ namespace imptrack::app {
 
 class Plausibility {
  public:
+  // The limits are cfg.limits in the units of cfg.sensor_layout's signals (an absent signal
+  // decodes as 0 and always passes its range).
   constexpr explicit Plausibility(const SupervisorConfig& cfg) noexcept
-      : pos_limit_(raw_limit(cfg.position_limit_m, protocol::SensorMsg::kPosition.factor)),
-        vel_limit_(raw_limit(cfg.velocity_limit_mps, protocol::SensorMsg::kVelocity.factor)),
-        pres_limit_(raw_limit(cfg.pressure_limit_pa, protocol::SensorMsg::kPressure.factor)),
-        step_limit_(raw_limit(cfg.max_position_step_m, protocol::SensorMsg::kPosition.factor)),
+      : pos_limit_(raw_limit(cfg.limits.state[0], factor(cfg, 0))),
+        vel_limit_(raw_limit(cfg.limits.state[1], factor(cfg, 1))),
+        pres_limit_(raw_limit(cfg.limits.state[2], factor(cfg, 2))),
+        step_limit_(raw_limit(cfg.limits.max_position_step, factor(cfg, 0))),
         block_cycles_(cfg.stuck_block_cycles > kMaxBlock ? kMaxBlock : cfg.stuck_block_cycles),
-        excitation_(cfg.stuck_excitation) {}
+        excitation_(cfg.limits.stuck_excitation) {}
 
   // One new sample `s` with its E2E result (kOk, kOkSomeLost or kWrongSequence), the number of
   // samples lost before it (used with kOkSomeLost) and the raw valve command (COMMAND units)
@@ -77,6 +81,10 @@ class Plausibility {
   [[nodiscard]] constexpr std::uint16_t stuck_run() const noexcept { return stuck_run_; }
   // The sensor was found stuck and has not changed since.
   [[nodiscard]] constexpr bool stuck() const noexcept { return stuck_; }
+
+  static constexpr double factor(const SupervisorConfig& cfg, std::size_t i) noexcept {
+    return cfg.sensor_layout->x[i].signal.factor;
+  }
 
   static constexpr std::int32_t raw_limit(double physical, double factor) noexcept {
     const double r = physical / factor;

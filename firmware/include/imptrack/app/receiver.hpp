@@ -1,7 +1,8 @@
 // Receiver stage of the axis application: decode and E2E check of one periodic message type
 // (one instance for SENSOR, one for REFERENCE).
 //
-//   receive()  any time a frame with the message's ID arrives: length + CRC decode; the newest
+//   receive()  any time a frame with the message's ID arrives: length + CRC decode (SENSOR in the
+//              sensor layout given at construction, the hydraulic one by default); the newest
 //              frame of the period is the pending one (a frame that decoded is also kept as the
 //              latest message, a corrupted one only marks the period as CRC_ERROR).
 //   check()    once per control cycle: the E2E check of the pending frame, or NO_NEW_DATA
@@ -23,6 +24,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "imptrack/protocol/e2e.hpp"
 #include "imptrack/protocol/messages.hpp"
@@ -57,13 +59,23 @@ constexpr void copy_fields(const protocol::ReferenceMsg& from,
 template <typename Msg, Keep kKeep>
 class Receiver {
  public:
+  static constexpr bool kIsSensor = std::is_same_v<Msg, protocol::SensorMsg>;
+
   constexpr explicit Receiver(const protocol::E2EConfig& cfg) noexcept : e2e_(cfg) {}
+  // SENSOR: decoded in `layout` (the running parameter set's).
+  constexpr Receiver(const protocol::E2EConfig& cfg, const protocol::SensorLayout& layout) noexcept
+      requires(kIsSensor)
+      : e2e_(cfg), layout_(&layout) {}
 
   // One frame with this message's ID. Returns its decode result (the caller counts errors).
   constexpr protocol::DecodeError receive(const std::uint8_t* data, std::size_t len) noexcept {
     pending_ = true;
     Msg m;
-    decode_ = protocol::decode(data, len, m);
+    if constexpr (kIsSensor) {
+      decode_ = protocol::decode(data, len, *layout_, m);
+    } else {
+      decode_ = protocol::decode(data, len, m);
+    }
     if (decode_ == protocol::DecodeError::kOk) latest_ = m;
     return decode_;
   }
@@ -112,6 +124,7 @@ class Receiver {
 
  private:
   protocol::E2EReceiver e2e_;
+  const protocol::SensorLayout* layout_ = &protocol::kHydraulicSensor;  // SENSOR only
   Msg latest_{};
   protocol::DecodeError decode_ = protocol::DecodeError::kOk;
   bool pending_ = false;

@@ -32,9 +32,10 @@
 //   kFault       reset_edge and usable  kResetArmed  -          kept
 //   kResetArmed  not usable             kFault       -          kept (the reset is forgotten)
 //   kResetArmed  ready                  kRunning     kRecover   cleared
-// The first start needs no edge (there is no fault to reset); after a fault the edge must come
-// while the data is usable, and counts only while it stays usable. A lost time base
-// (time_base_lost(), the caller's SYNC watchdog) enters kFault with kSensorTimeout from
+// refuse() (a configuration that cannot run: FaultCode::kSensorLayout) puts it in kFault for
+// good, outside the table. The first start needs no edge (there is no fault to reset); after a
+// fault the edge must come while the data is usable, and counts only while it stays usable. A lost
+// time base (time_base_lost(), the caller's SYNC watchdog) enters kFault with kSensorTimeout from
 // kRunning, forgets an armed reset, and restarts both runs as if N cycles had been missed.
 //
 // Execution context: the control task, once per cycle; integer comparisons only.
@@ -120,6 +121,7 @@ class Supervisor {
 
   // One cycle: updates the runs and the enable edge, takes the transition, returns its action.
   constexpr Action update(const Inputs& in) noexcept {
+    if (refused_) return Action::kNone;
     invalid_run_ =
         in.usable ? 0 : static_cast<std::uint8_t>(invalid_run_ < 255 ? invalid_run_ + 1 : 255);
     valid_run_ =
@@ -140,10 +142,21 @@ class Supervisor {
     return t.action;
   }
 
+  // A configuration the axis cannot run (FaultCode::kSensorLayout): kFault with `code` for
+  // good. No transition leaves it, a fault reset included. Called at construction, before the
+  // first cycle.
+  constexpr void refuse(FaultCode code) noexcept {
+    state_ = State::kFault;
+    fault_ = code;
+    refused_ = true;
+  }
+  [[nodiscard]] constexpr bool refused() const noexcept { return refused_; }
+
   // The caller's watchdog saw no cycle trigger for far longer than N periods. Returns the
   // action (kSafeState when the axis was running).
   constexpr Action time_base_lost() noexcept {
     Action a = Action::kNone;
+    if (refused_) return a;
     if (state_ == State::kRunning) {
       fault_ = FaultCode::kSensorTimeout;
       a = Action::kSafeState;
@@ -171,6 +184,7 @@ class Supervisor {
   std::uint8_t invalid_run_ = 0;
   std::uint16_t valid_run_ = 0;
   bool enable_prev_ = false;
+  bool refused_ = false;
 };
 
 [[nodiscard]] constexpr const char* to_string(Supervisor::State s) noexcept {

@@ -1,6 +1,8 @@
 // The bus protocol's one codec, used by the firmware and the plant alike. The authoritative
-// description is firmware/protocol/imptrack.dbc; tests/unit/test_protocol.cpp checks that every
-// signal here has the DBC's start bit, length, sign and factor.
+// description is firmware/protocol/imptrack.dbc (with the hydraulic SENSOR layout) and, for each
+// other SENSOR layout, its own DBC beside it (imptrack_<layout>.dbc: the same frames, its SENSOR
+// signals); tests/unit/test_protocol.cpp checks that every signal here has the DBC's start bit,
+// length, sign and factor, and that a layout's absent signals are absent from its DBC.
 //
 // Every frame is classic CAN with 8 data bytes. Byte 0 is the E2E CRC-8 (SAE J1850) over the
 // message's data ID (two bytes, little-endian, not transmitted) followed by bytes 1..7; bits
@@ -79,28 +81,135 @@ struct ReferenceMsg {
   }
 };
 
-// SENSOR (0x101, plant -> firmware): the measured plant state for cycle k.
+// SENSOR (0x101, plant -> firmware): the measured plant state for cycle k, x = [x_0, x_1, x_2]
+// (position, its rate, and the plant's third state). Which signals the frame carries, where and
+// at what resolution is the sensor layout's (SensorLayout below): the hydraulic axis's
+// (kHydraulicSensor, firmware/protocol/imptrack.dbc) or another plant's (kDcMotorSensor,
+// firmware/protocol/imptrack_dc_motor.dbc). The fields hold raw layout units; an absent signal
+// is not on the wire and decodes as 0.
+
+// One state's signal in a sensor layout: where it is, its scaling and unit (as the layout's DBC
+// states them), and whether the sensor provides it at all.
+struct SensorSignal {
+  const char* name;   // the DBC signal name (SENSOR.<name>)
+  const char* state;  // the plant state it carries (a design spec's plant.states entry)
+  const char* unit;   // physical unit of raw * factor
+  Signal signal;
+  bool present;
+};
+
+inline constexpr std::size_t kSensorStates = 3;
+
+// Bit i set: state i. A parameter set states the signals it needs with the same mask.
+using SignalMask = std::uint8_t;
+inline constexpr SignalMask kAllSignals = 0b111;
+constexpr SignalMask signal_bit(std::size_t i) noexcept { return static_cast<SignalMask>(1u << i); }
+
+// The SENSOR frame of one plant: constexpr data, one entry per state.
+struct SensorLayout {
+  const char* name;
+  SensorSignal x[kSensorStates];
+
+  [[nodiscard]] constexpr SignalMask provides() const noexcept {
+    SignalMask m = 0;
+    for (std::size_t i = 0; i < kSensorStates; ++i) {
+      if (x[i].present) m = static_cast<SignalMask>(m | signal_bit(i));
+    }
+    return m;
+  }
+  // The signals of `needed` that this layout does not provide (0: none missing).
+  [[nodiscard]] constexpr SignalMask missing(SignalMask needed) const noexcept {
+    return static_cast<SignalMask>(needed & ~provides());
+  }
+};
+
+// The hydraulic axis (firmware/protocol/imptrack.dbc): protocol version 2's frame, bit for bit.
+inline constexpr SensorLayout kHydraulicSensor{
+    "hydraulic",
+    {{"Position", "x_p", "m", {12, 22, 1e-7}, true},      // +-0.2097 m, 0.1 um
+     {"Velocity", "v_p", "m/s", {34, 13, 2e-4}, true},    // +-0.8192 m/s
+     {"Pressure", "P_L", "Pa", {47, 17, 250.0}, true}}};  // +-16.38 MPa
+
+// The DC-motor position servo of tools/design/specs/dc_motor.toml
+// (firmware/protocol/imptrack_dc_motor.dbc). Ranges from the spec's physics: |u| <= 12 V,
+// K = 0.0274 V s/rad, R >= 4 ohm.
+//   Angle    1 urad, 22 bits: +-2.097 rad. The reference 1 + 0.5 sin t spans 0.5..1.5 rad;
+//            the resolution is 1/1000 of the spec's 1 mrad tail limit (and 1/20 of a 20 urad
+//            budget); the position feedback gain |f_21| = 50.6 V/rad turns one LSB into 51 uV.
+//   Speed    4 mrad/s, 18 bits: +-524 rad/s, above the no-load speed at 12 V (12 / K = 438
+//            rad/s); one LSB is 1.1 mV of command through |f_22| = 0.28 V s/rad.
+//   Current  4 mA, 12 bits: +-8.19 A, above the largest armature current the 12 V supply can
+//            drive, a reversal at no-load speed (12 + 12) / 4 ohm = 6 A (stall: 3 A).
+inline constexpr SensorLayout kDcMotorSensor{"dc_motor",
+                                             {{"Angle", "theta", "rad", {12, 22, 1e-6}, true},
+                                              {"Speed", "omega", "rad/s", {34, 18, 4e-3}, true},
+                                              {"Current", "i_a", "A", {52, 12, 4e-3}, true}}};
+
+// Every layout the firmware and the plant know (the plant picks the one whose states are its
+// spec's plant.states).
+inline constexpr const SensorLayout* kSensorLayouts[] = {&kHydraulicSensor, &kDcMotorSensor};
+
+constexpr bool same_name(const char* a, const char* b) noexcept {
+  while (*a != '\0' && *a == *b) {
+    ++a;
+    ++b;
+  }
+  return *a == *b;
+}
+
+// The layout whose states are `states[0..n)` in order, or null.
+constexpr const SensorLayout* find_sensor_layout(const char* const* states,
+                                                 std::size_t n) noexcept {
+  if (n != kSensorStates) return nullptr;
+  for (const SensorLayout* l : kSensorLayouts) {
+    bool same = true;
+    for (std::size_t i = 0; same && i < n; ++i) same = same_name(states[i], l->x[i].state);
+    if (same) return l;
+  }
+  return nullptr;
+}
+
 struct SensorMsg {
   static constexpr std::uint32_t kId = 0x101;
   static constexpr std::uint16_t kDataId = 0x0101;
-  static constexpr Signal kPosition{12, 22, 1e-7};   // m,   +-0.2097 m
-  static constexpr Signal kVelocity{34, 13, 2e-4};   // m/s, +-0.8192 m/s
-  static constexpr Signal kPressure{47, 17, 250.0};  // Pa,  +-16.38 MPa
+  // The hydraulic layout's signals (what encode/decode without a layout use).
+  static constexpr Signal kPosition = kHydraulicSensor.x[0].signal;  // m,   +-0.2097 m
+  static constexpr Signal kVelocity = kHydraulicSensor.x[1].signal;  // m/s, +-0.8192 m/s
+  static constexpr Signal kPressure = kHydraulicSensor.x[2].signal;  // Pa,  +-16.38 MPa
 
   std::uint8_t counter = 0;
-  std::int32_t position = 0;
-  std::int32_t velocity = 0;
-  std::int32_t pressure = 0;
+  std::int32_t position = 0;  // x_0
+  std::int32_t velocity = 0;  // x_1
+  std::int32_t pressure = 0;  // x_2
 
+  [[nodiscard]] constexpr std::int32_t raw(std::size_t i) const noexcept {
+    return i == 0 ? position : i == 1 ? velocity : pressure;
+  }
+  constexpr void set_raw(std::size_t i, std::int32_t v) noexcept {
+    (i == 0 ? position : i == 1 ? velocity : pressure) = v;
+  }
+
+  static constexpr std::uint64_t pack(const SensorMsg& m, std::uint64_t w,
+                                      const SensorLayout& l) noexcept {
+    for (std::size_t i = 0; i < kSensorStates; ++i) {
+      const SensorSignal& s = l.x[i];
+      if (s.present) w = put_signed(w, s.signal.start, s.signal.len, m.raw(i));
+    }
+    return w;
+  }
+  static constexpr void unpack(std::uint64_t w, SensorMsg& m, const SensorLayout& l) noexcept {
+    for (std::size_t i = 0; i < kSensorStates; ++i) {
+      const SensorSignal& s = l.x[i];
+      m.set_raw(i, s.present
+                       ? static_cast<std::int32_t>(get_signed(w, s.signal.start, s.signal.len))
+                       : 0);
+    }
+  }
   static constexpr std::uint64_t pack(const SensorMsg& m, std::uint64_t w) noexcept {
-    w = put_signed(w, kPosition.start, kPosition.len, m.position);
-    w = put_signed(w, kVelocity.start, kVelocity.len, m.velocity);
-    return put_signed(w, kPressure.start, kPressure.len, m.pressure);
+    return pack(m, w, kHydraulicSensor);
   }
   static constexpr void unpack(std::uint64_t w, SensorMsg& m) noexcept {
-    m.position = static_cast<std::int32_t>(get_signed(w, kPosition.start, kPosition.len));
-    m.velocity = static_cast<std::int32_t>(get_signed(w, kVelocity.start, kVelocity.len));
-    m.pressure = static_cast<std::int32_t>(get_signed(w, kPressure.start, kPressure.len));
+    unpack(w, m, kHydraulicSensor);
   }
 };
 
@@ -208,6 +317,14 @@ constexpr void encode(const M& m, Payload& out) noexcept {
   out[0] = frame_crc(M::kDataId, out);
 }
 
+// SENSOR in the given layout.
+constexpr void encode(const SensorMsg& m, const SensorLayout& l, Payload& out) noexcept {
+  std::uint64_t w = put_unsigned(0, kCounterStart, kCounterLen, m.counter & 0xFu);
+  w = SensorMsg::pack(m, w, l);
+  store_le64(w, out);
+  out[0] = frame_crc(SensorMsg::kDataId, out);
+}
+
 enum class DecodeError : std::uint8_t {
   kOk = 0,
   kWrongLength,  // not 8 data bytes: rejected and counted
@@ -236,6 +353,21 @@ template <class M>
   M m{};
   m.counter = static_cast<std::uint8_t>(get_unsigned(w, kCounterStart, kCounterLen));
   M::unpack(w, m);
+  out = m;
+  return DecodeError::kOk;
+}
+
+// SENSOR in the given layout (as decode() above).
+[[nodiscard]] constexpr DecodeError decode(const std::uint8_t* data, std::size_t len,
+                                           const SensorLayout& l, SensorMsg& out) noexcept {
+  if (len != kFrameLen || data == nullptr) return DecodeError::kWrongLength;
+  Payload p{};
+  for (std::size_t i = 0; i < kFrameLen; ++i) p[i] = data[i];
+  if (frame_crc(SensorMsg::kDataId, p) != p[0]) return DecodeError::kCrcError;
+  const std::uint64_t w = load_le64(p);
+  SensorMsg m{};
+  m.counter = static_cast<std::uint8_t>(get_unsigned(w, kCounterStart, kCounterLen));
+  SensorMsg::unpack(w, m, l);
   out = m;
   return DecodeError::kOk;
 }

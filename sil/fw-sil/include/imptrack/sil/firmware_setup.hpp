@@ -17,6 +17,7 @@
 
 #include "imptrack/app/axis.hpp"
 #include "imptrack/app/node.hpp"
+#include "imptrack/params/dc_motor_1khz.hpp"
 #include "imptrack/params/hydraulic_1khz.hpp"
 #include "imptrack/params/hydraulic_step_sine_1khz.hpp"
 #include "imptrack/params/hydraulic_two_tone_1khz.hpp"
@@ -28,24 +29,52 @@ namespace hp = imptrack::params::hydraulic_1khz;  // the shipped parameter set (
 
 // The compiled-in parameter sets (the design tool's generated headers), selected by name
 // (--params). `spec` is the name of the spec each was synthesised from (the `name` of
-// tools/design/specs/<spec>.toml, as the header's first lines state it).
+// tools/design/specs/<spec>.toml, as the header's first lines state it); `layout` the SENSOR
+// layout its plant's sensors send (protocol::kSensorLayouts), `limits` the plausibility limits
+// in that layout's units, `needs` the SENSOR signals the set's control law reads (full-state
+// feedback: all three; an axis whose layout lacks one of them refuses to start,
+// app::FaultCode::kSensorLayout).
 struct ParamSet {
   const char* name;
   const char* spec;
   std::size_t n, r;
   double rate_hz;
   int delay;
+  const protocol::SensorLayout* layout = &protocol::kHydraulicSensor;
+  const app::SensorLimits* limits = &app::kHydraulicLimits;
+  protocol::SignalMask needs = protocol::kAllSignals;
 };
+
+// One entry from a generated header's namespace (its orders, rate and delay) and the plant's
+// sensor.
+template <std::size_t N, std::size_t R>
+constexpr ParamSet param_set(const char* name, const char* spec, double rate_hz, int delay,
+                             const protocol::SensorLayout& layout, const app::SensorLimits& limits,
+                             protocol::SignalMask needs = protocol::kAllSignals) {
+  return {name, spec, N, R, rate_hz, delay, &layout, &limits, needs};
+}
+
+namespace ss_ = params::hydraulic_step_sine_1khz;
+namespace tt_ = params::hydraulic_two_tone_1khz;
+namespace dm_ = params::dc_motor_1khz;
 inline constexpr const char* kDefaultParamSet = "hydraulic_1khz";
 inline constexpr ParamSet kParamSets[] = {
-    {"hydraulic_1khz", "hydraulic", hp::kN, hp::kR, hp::kRateHz, hp::kDelaySamples},
-    {"hydraulic_step_sine_1khz", "hydraulic_step_sine", params::hydraulic_step_sine_1khz::kN,
-     params::hydraulic_step_sine_1khz::kR, params::hydraulic_step_sine_1khz::kRateHz,
-     params::hydraulic_step_sine_1khz::kDelaySamples},
-    {"hydraulic_two_tone_1khz", "hydraulic_two_tone", params::hydraulic_two_tone_1khz::kN,
-     params::hydraulic_two_tone_1khz::kR, params::hydraulic_two_tone_1khz::kRateHz,
-     params::hydraulic_two_tone_1khz::kDelaySamples},
+    param_set<hp::kN, hp::kR>("hydraulic_1khz", "hydraulic", hp::kRateHz, hp::kDelaySamples,
+                              protocol::kHydraulicSensor, app::kHydraulicLimits),
+    param_set<ss_::kN, ss_::kR>("hydraulic_step_sine_1khz", "hydraulic_step_sine", ss_::kRateHz,
+                                ss_::kDelaySamples, protocol::kHydraulicSensor,
+                                app::kHydraulicLimits),
+    param_set<tt_::kN, tt_::kR>("hydraulic_two_tone_1khz", "hydraulic_two_tone", tt_::kRateHz,
+                                tt_::kDelaySamples, protocol::kHydraulicSensor,
+                                app::kHydraulicLimits),
+    param_set<dm_::kN, dm_::kR>("dc_motor_1khz", "dc_motor", dm_::kRateHz, dm_::kDelaySamples,
+                                protocol::kDcMotorSensor, app::kDcMotorLimits),
 };
+
+// The axis's supervision for the set: its sensor layout, limits and needed signals.
+constexpr app::SupervisorConfig supervisor_config(const ParamSet& p) {
+  return app::supervisor_config(*p.layout, *p.limits, p.needs);
+}
 
 // The set called `name`, or null.
 inline const ParamSet* find_param_set(std::string_view name) {
@@ -62,13 +91,13 @@ inline std::string param_set_names() {
   return s;
 }
 
-// One line per set: NAME n=N r=R rate=HZ delay=D spec=SPEC (--list-params).
+// One line per set: NAME n=N r=R rate=HZ delay=D spec=SPEC layout=LAYOUT (--list-params).
 inline std::string param_set_table() {
   std::string s;
   for (const ParamSet& p : kParamSets) {
-    char line[200];
-    std::snprintf(line, sizeof line, "%s n=%zu r=%zu rate=%g delay=%d spec=%s\n", p.name, p.n, p.r,
-                  p.rate_hz, p.delay, p.spec);
+    char line[240];
+    std::snprintf(line, sizeof line, "%s n=%zu r=%zu rate=%g delay=%d spec=%s layout=%s\n", p.name,
+                  p.n, p.r, p.rate_hz, p.delay, p.spec, p.layout->name);
     s += line;
   }
   return s;
@@ -125,11 +154,15 @@ template <class Fn>
 decltype(auto) with_params(const std::string& set, const std::string& arith, Fn&& fn) {
   namespace ss = params::hydraulic_step_sine_1khz;
   namespace tt = params::hydraulic_two_tone_1khz;
+  namespace dm = params::dc_motor_1khz;
   if (set == "hydraulic_step_sine_1khz") {
     return detail::with_arith<ss::kDouble, ss::kFloat, ss::kFixed, ss::kFixedScaling>(arith, fn);
   }
   if (set == "hydraulic_two_tone_1khz") {
     return detail::with_arith<tt::kDouble, tt::kFloat, tt::kFixed, tt::kFixedScaling>(arith, fn);
+  }
+  if (set == "dc_motor_1khz") {
+    return detail::with_arith<dm::kDouble, dm::kFloat, dm::kFixed, dm::kFixedScaling>(arith, fn);
   }
   return detail::with_arith<hp::kDouble, hp::kFloat, hp::kFixed, hp::kFixedScaling>(arith, fn);
 }
@@ -139,7 +172,8 @@ decltype(auto) with_params(const std::string& arith, Fn&& fn) {
 }
 
 // The controller of `params` (validated by Controller::create) into `ctrl`; the axis is then
-// AxisT(ctrl, AxisT::make_gains(scaling), scaling), as make_axis does.
+// AxisT(ctrl, AxisT::make_gains(scaling, layout), scaling, cfg), as make_axis does, with the
+// sensor layout and supervision of the set (supervisor_config).
 template <typename Value, typename Coef, std::size_t R>
 ParamCheck make_controller(const ControllerParams<Value, Coef, 3, R>& params,
                            typename app::Axis<Value, Coef, R>::Ctrl& ctrl) {
@@ -147,9 +181,10 @@ ParamCheck make_controller(const ControllerParams<Value, Coef, 3, R>& params,
 }
 template <typename Value, typename Coef, std::size_t R>
 app::Axis<Value, Coef, R> make_axis(const typename app::Axis<Value, Coef, R>::Ctrl& ctrl,
-                                    const Scaling<3, R>& scaling) {
+                                    const Scaling<3, R>& scaling,
+                                    const app::SupervisorConfig& cfg = {}) {
   using AxisT = app::Axis<Value, Coef, R>;
-  return AxisT(ctrl, AxisT::make_gains(scaling), scaling);
+  return AxisT(ctrl, AxisT::make_gains(scaling, *cfg.sensor_layout), scaling, cfg);
 }
 
 // What a run of the node reports (imptrack-fw-sil --stats).

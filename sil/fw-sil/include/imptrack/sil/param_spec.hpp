@@ -1,11 +1,13 @@
 // The firmware's parameter set against the spec the plant runs (imptrack-fw-sil --spec,
-// imptrack-sil-inprocess --spec): the same orders n and r, rate, delay and spec name, or a run
+// imptrack-sil-inprocess --spec): the same orders n and r, rate, delay, SENSOR layout and spec
+// name, or a run
 // would pair a controller with a plant (or a reference class) it was not designed for.
 #pragma once
 
 #include <cmath>
 #include <exception>
 #include <string>
+#include <vector>
 
 #include "imptrack/sil/firmware_setup.hpp"
 #include "spec.hpp"  // tools/design: the spec reader (imptrack::spec)
@@ -23,6 +25,13 @@ inline bool load_spec(const std::string& path, design::Spec& out, std::string& e
     err = "--spec '" + path + "': " + e.what();
   }
   return false;
+}
+
+// The SENSOR layout of the spec's plant.states (the plant's, sil/plant/spec_plant.hpp), or null.
+inline const protocol::SensorLayout* spec_layout(const design::Spec& s) {
+  std::vector<const char*> names;
+  for (const std::string& n : s.states) names.push_back(n.c_str());
+  return protocol::find_sensor_layout(names.data(), names.size());
 }
 
 // Empty when the set `p` was synthesised for spec `s`; else one line naming the first field
@@ -44,6 +53,11 @@ inline std::string spec_mismatch(const ParamSet& p, const design::Spec& s) {
   if (!(std::fabs(s.rate_hz - p.rate_hz) <= 1e-9 * p.rate_hz)) {
     return head + "rate: the spec's target.rate_hz is " + std::to_string(s.rate_hz) +
            " Hz, the parameters' " + std::to_string(p.rate_hz) + " Hz";
+  }
+  if (const protocol::SensorLayout* l = spec_layout(s); l != p.layout) {
+    return head + "plant.states: the parameters' SENSOR layout is '" + p.layout->name +
+           "', the spec's states are " +
+           (l == nullptr ? "in no layout" : "the layout '" + std::string(l->name) + "'");
   }
   if (s.delay != p.delay) {
     return head + "delay: the spec's target.delay_samples is " + std::to_string(s.delay) +

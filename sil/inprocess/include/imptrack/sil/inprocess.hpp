@@ -51,7 +51,7 @@ struct Settings {
   int delay = 1;                 // 0 | 1 samples
   std::string arith = "double";  // double | float | fixed
   double ref_amplitude = 0.02, ref_omega = 0.2;
-  double u_limit = 10.0;
+  double u_limit = 10.0;  // with a spec: the spec's target.u_limit instead
   std::uint64_t noise_seed = 0;
   double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;
   int status_every = 100;  // firmware: cycles per STATUS heartbeat (0: none)
