@@ -103,6 +103,13 @@ if(TARGET imptrack-sil-inprocess AND TARGET imptrack-fw-sil AND TARGET imptrack-
   imptrack_add_command_test(sil_spec_bad_input LABEL sil TIMEOUT 60
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spec_bad_input.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 endif()
+# tools/run-sil --spec: the run-level summary.json names the parameter set and the spec (name,
+# file, sha256), in process.
+if(TARGET imptrack-sil-inprocess AND TARGET imptrack-fw-sil AND TARGET imptrack-plant)
+  imptrack_add_command_test(sil_run_spec_summary LABEL sil TIMEOUT 300
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_sil_spec_summary.sh ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/out-run-spec-summary)
+endif()
 # The spec-driven SIL over the real vcan is the in-process one: the step + sine spec (nominal,
 # v2), the two-tone spec (v5) and the DC motor (v2), 20 s each in one VM boot, CSVs byte for byte
 # and logs frame for frame (spec_equivalence.sh prints the VM's time).
