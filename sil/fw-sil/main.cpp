@@ -70,8 +70,15 @@ int run(const Options& opt, const imptrack::ControllerParams<Value, Coef, 3, R>&
     std::fprintf(stderr, "imptrack-fw-sil: parameters rejected: %s\n", imptrack::to_string(st));
     return imptrack::sil::kExitRunFailed;  // the build's own parameters: not the user's input
   }
-  AxisT axis = fw::make_axis<Value, Coef, R>(
-      ctrl, scaling, fw::supervisor_config(*fw::find_param_set(opt.params)));  // checked
+  const fw::ParamSet& set = *fw::find_param_set(opt.params);  // checked
+  AxisT axis = fw::make_axis<Value, Coef, R>(ctrl, scaling, fw::supervisor_config(set));
+  if (axis.fault() == imptrack::app::FaultCode::kSensorLayout) {
+    // The node still runs and says so on the bus (STATUS: FAULT, 0x6330), as a board would.
+    std::fprintf(stderr,
+                 "imptrack-fw-sil: parameters '%s' need a SENSOR signal the layout '%s' does not "
+                 "provide: refusing to start (fault 0x6330)\n",
+                 set.name, set.layout->name);
+  }
 
   hal::SocketCanPort port;
   if (!imptrack::sil::open_can_port(port, imptrack::sil::can_config(opt.bus.c_str()),
