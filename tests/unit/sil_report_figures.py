@@ -183,7 +183,7 @@ def main(tmp):
     # -- what the figures show (the same code path, figures kept open to read them)
     series, problems = mod.load_series([(both, "both", s["scenarios"])])
     check(not problems and len(series) == 4, f"4 series, problems {problems}")
-    figs = dict(mod.make_figures(series))
+    figs = dict(mod.make_figures(series, mod.Requirements()))
     check(list(figs) == figures, "make_figures draws the same 7 figures")
     every_text = [x for f in figs.values() for x in texts(f)]
     check(not any("v_in" in x for x in every_text), "no figure says v_in")

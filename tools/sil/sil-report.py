@@ -18,6 +18,13 @@ in the same figures. The nonlinear plant's own fields are passed through and lis
 table. A signals CSV that cannot be read leaves its run out of the figures, named in
 "figure_problems" (a warning; the results and the status do not depend on the figures).
 
+A run of a design spec's plant (tools/run-sil --spec: spec.toml in the run folder) is judged on
+the spec's own requirements, `synthesis.tail_error_limit` in the unit of its output and
+`target.u_limit` (the hydraulic specs: 20 um and 10 V, as above); a plant whose output is not in
+metres (the DC motor: rad) writes `max_abs_error_last_10s` with a `units` object instead of the
+`_m` keys, and its figures are the same six by column position (reference, disturbance, the three
+states, the command), named by its CSV's columns and units.
+
 Also merges shard summaries of a sweep: --merge SUMMARY.json... --out DIR.
 
 summary.json says "status": "ok" (every expected scenario has results and meets the
@@ -36,9 +43,13 @@ import sys
 
 REQUIRED_ERROR_M = 20e-6
 REQUIRED_VOLTAGE_V = 10.0
-# What the table and the requirement check read from a scenario's summary.
-SCENARIO_KEYS = {"name", "q", "steps", "max_abs_error_m_last_10s", "rms_error_m_last_10s",
-                 "peak_abs_voltage_v", "sensor_frames", "command_frames"}
+# What the table and the requirement check read from a scenario's summary (the error's keys:
+# ERROR_KEYS, either pair).
+SCENARIO_KEYS = {"name", "q", "steps", "peak_abs_voltage_v", "sensor_frames", "command_frames"}
+# (max, rms) over the last 10 s: in metres (the hydraulic plant), or in the unit the scenario's
+# "units"."error" names (a spec plant with another output, e.g. rad)
+ERROR_KEYS = [("max_abs_error_m_last_10s", "rms_error_m_last_10s"),
+              ("max_abs_error_last_10s", "rms_error_last_10s")]
 # The fields of the linear plant's summary (sil/plant/outputs.cpp) and those the report adds; any
 # other field of a scenario (the nonlinear plant's pressure ranges, spool-at-limit and cavitation
 # times, end-stop contacts) is passed through to summary.json and listed under the table.
@@ -47,7 +58,8 @@ PLANT_KEYS = SCENARIO_KEYS | {
     "commands_unmatched", "command_bad_frames", "foreign_frames", "command_timeouts",
     "cycle_timeouts", "status_bad_frames", "send_failures", "fault_resets", "command_loss_events",
     "fw_fault_commands", "kernel_drops", "grid_overruns", "realtime", "status", "reason",
-    "plant_model", "firmware"}
+    "plant_model", "firmware", "max_abs_error_m_last_10s", "rms_error_m_last_10s",
+    "max_abs_error_last_10s", "rms_error_last_10s", "units", "spec"}
 PLANT_MODEL_DEFAULT = "linear"  # a summary without "plant_model" comes from the linear plant
 # Settings every shard of one sweep must share to be merged.
 MERGE_KEYS = ("rate_hz", "mode", "delay_samples", "arith", "requirements")
@@ -55,6 +67,74 @@ MERGE_KEYS = ("rate_hz", "mode", "delay_samples", "arith", "requirements")
 
 class BadInput(Exception):
     """A file given by the user that cannot be used (exit 2)."""
+
+
+class Requirements:
+    """What a scenario must meet: max |e| over the last 10 s (in `unit`) and peak |u| (V)."""
+
+    def __init__(self, error=REQUIRED_ERROR_M, voltage=REQUIRED_VOLTAGE_V, unit="m"):
+        self.error, self.voltage, self.unit = error, voltage, unit
+
+    def as_json(self):
+        if self.unit == "m":  # the hydraulic runs' keys, as before
+            return {"max_abs_error_m_last_10s": self.error, "peak_abs_voltage_v": self.voltage}
+        return {"max_abs_error_last_10s": self.error, "error_unit": self.unit,
+                "peak_abs_voltage_v": self.voltage}
+
+    def error_text(self):
+        if self.unit == "m" and self.error < 1e-3:
+            return f"{self.error * 1e6:g} um"
+        return f"{self.error:g} {self.unit}"
+
+
+def requirements_of(out):
+    """The run's requirements: a spec run's (spec.toml in the folder) or the hydraulic default.
+    BadInput naming the file when the spec cannot be read or states impossible limits."""
+    path = os.path.join(out, "spec.toml")
+    if not os.path.exists(path):
+        return Requirements()
+    import tomllib
+    try:
+        with open(path, "rb") as f:
+            spec = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise BadInput(f"spec '{path}': cannot read ({e})")
+    e = spec.get("synthesis", {}).get("tail_error_limit", REQUIRED_ERROR_M)
+    u = spec.get("target", {}).get("u_limit", REQUIRED_VOLTAGE_V)
+    unit = spec.get("plant", {}).get("output_unit", "m")
+    for name, v in (("synthesis.tail_error_limit", e), ("target.u_limit", u)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+            raise BadInput(f"spec '{path}': {name} {json.dumps(v)} is not a positive number")
+    return Requirements(float(e), float(u), unit if isinstance(unit, str) and unit else "m")
+
+
+def error_keys(s):
+    """The (max, rms) keys of the scenario's tracking error (ERROR_KEYS), or None."""
+    for keys in ERROR_KEYS:
+        if all(k in s for k in keys):
+            return keys
+    return None
+
+
+def max_error(s):
+    return s[error_keys(s)[0]]
+
+
+def rms_error(s):
+    return s[error_keys(s)[1]]
+
+
+def error_unit(s):
+    units = s.get("units")
+    return units.get("error", "m") if isinstance(units, dict) else "m"
+
+
+def q_of(s):
+    """The scenario's point of the box: a spec run's parameters, else beta, K_tp, K_f."""
+    spec = s.get("spec")
+    if isinstance(spec, dict) and isinstance(spec.get("q"), dict):
+        return spec["q"]
+    return s["q"]
 
 
 def read_json(path, what):
@@ -81,17 +161,22 @@ def scenario_problem(s):
     if not isinstance(s, dict):
         return "not a JSON object"
     missing = sorted(SCENARIO_KEYS - set(s))
+    if error_keys(s) is None:
+        missing += [k for k in ERROR_KEYS[0] if k not in s]
     if missing:
         return "lacks " + ", ".join(missing)
     if not isinstance(s["name"], str) or not s["name"]:
         return "'name' is not a non-empty string"
-    q = s["q"]
-    if not isinstance(q, dict) or not all(isinstance(q.get(k), (int, float)) for k in ("beta", "ktp", "kf")):
+    q = q_of(s)
+    if "spec" in s and isinstance(s["spec"], dict) and isinstance(s["spec"].get("q"), dict):
+        if not q or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in q.values()):
+            return "'spec.q' is not a set of numeric parameters"
+    elif not isinstance(q, dict) or not all(isinstance(q.get(k), (int, float)) for k in ("beta", "ktp", "kf")):
         return "'q' lacks numeric beta, ktp, kf"
     for k in ("steps", "sensor_frames", "command_frames"):
         if not isinstance(s[k], int) or isinstance(s[k], bool):
             return f"'{k}' is not an integer"
-    for k in ("max_abs_error_m_last_10s", "rms_error_m_last_10s", "peak_abs_voltage_v"):
+    for k in error_keys(s) + ("peak_abs_voltage_v",):
         if not isinstance(s[k], (int, float)) or isinstance(s[k], bool):
             return f"'{k}' is not a number"
     model = s.get("plant_model", PLANT_MODEL_DEFAULT)
@@ -156,22 +241,27 @@ def extra_fields(s, prefix=""):
     return out
 
 
-def table(scenarios):
+def table(scenarios, req):
     lines = []
     models = any(s.get("plant_model", PLANT_MODEL_DEFAULT) != PLANT_MODEL_DEFAULT for s in scenarios)
     width = max([10] + [len(s["name"]) for s in scenarios])
+    spec_q = "spec" in scenarios[0] and isinstance(scenarios[0]["spec"], dict) and \
+        isinstance(scenarios[0]["spec"].get("q"), dict)
+    names = list(q_of(scenarios[0])) if spec_q else ["beta", "ktp", "kf"]
+    heads = names if spec_q else ["beta (Pa)", "K_tp", "K_f"]
+    unit = error_unit(scenarios[0])
     hdr = f"{'scenario':<{width}} " + (f"{'plant':<9} " if models else "") + \
-          f"{'beta (Pa)':>10} {'K_tp':>9} {'K_f':>5} {'steps':>7} " \
-          f"{'max|e| 10s (m)':>15} {'rms e 10s (m)':>14} {'peak|u| (V)':>11} {'SENSOR':>7} {'COMMAND':>7}  ok"
+          "".join(f"{h:>10} " for h in heads) + f"{'steps':>7} " \
+          f"{f'max|e| 10s ({unit})':>15} {f'rms e 10s ({unit})':>14} {'peak|u| (V)':>11} {'SENSOR':>7} {'COMMAND':>7}  ok"
     lines.append(hdr)
     lines.append("-" * len(hdr))
     for s in scenarios:
-        q = s["q"]
-        ok = scenario_ok(s)
+        q = q_of(s)
+        ok = scenario_ok(s, req)
         lines.append(
             f"{s['name']:<{width}} " + (f"{s.get('plant_model', PLANT_MODEL_DEFAULT):<9} " if models else "") +
-            f"{q['beta']:>10.4g} {q['ktp']:>9.3g} {q['kf']:>5.3g} {s['steps']:>7d} "
-            f"{s['max_abs_error_m_last_10s']:>15.3e} {s['rms_error_m_last_10s']:>14.3e} "
+            "".join(f"{q.get(k, float('nan')):>10.4g} " for k in names) + f"{s['steps']:>7d} "
+            f"{max_error(s):>15.3e} {rms_error(s):>14.3e} "
             f"{s['peak_abs_voltage_v']:>11.3f} {s['sensor_frames']:>7d} {s['command_frames']:>7d}  "
             f"{'yes' if ok else 'NO'}")
     for s in scenarios:
@@ -202,6 +292,11 @@ FIGURES = [
     ("fig8_voltage.png", "Fig. 8  Valve voltage u (CSV u_applied_v, DBC ValveVoltage)",
      "u_applied_v", "u", "V"),
 ]
+# A spec plant's CSV (sil/plant/spec_plant.cpp) has the hydraulic CSV's columns in the same order
+# under its own names: k, t_s, y_r_<unit>, its three states, its disturbance w, u_cmd_v,
+# u_applied_v, e_<unit>. The figures read it by position: its columns take these roles.
+ROLE_COLUMNS = ["k", "t_s", "y_r_m", "x_p_m", "v_p_mps", "p_l_pa", "f_l_n", "u_cmd_v",
+                "u_applied_v", "e_m"]
 ERROR_FIGURE = "tracking_error_log.png"
 ERROR_ENVELOPE_S = 1.0  # window of the rolling max of |e| in the error figure
 MODEL_STYLES = ["-", "--", ":", "-."]  # per plant model / run folder, in order of appearance
@@ -228,16 +323,38 @@ def scenario_base(s):
 class Series:
     """One run's signals, named for the figures."""
 
-    def __init__(self, s, cols, variant):
+    def __init__(self, s, cols, variant, figures=FIGURES):
         self.name = s["name"]
+        self.figures = figures  # FIGURES, or a spec plant's (spec_figures)
         self.base = scenario_base(s)
         self.model = s["plant_model"]
         self.variant = variant  # the line style's meaning: the plant model, or model + folder
         self.cols = cols
 
 
-def read_signals(path):
-    """The CSV's columns as float arrays; BadInput naming the file when it cannot be read."""
+def spec_figures(header, units):
+    """Figures 3-8 for a spec plant's CSV header (ROLE_COLUMNS by position), the symbols and
+    units from its columns and the scenario's "units" (state name -> unit)."""
+    def state(col):  # "omega_rad_per_s" -> ("omega", "rad/s") by the longest state name it starts with
+        names = sorted((k for k in units if col.startswith(k + "_")), key=len, reverse=True)
+        return (names[0], units[names[0]]) if names else (col, "")
+    x = [state(c) for c in header[3:6]]
+    e_unit = units.get("error", "")
+    return [
+        ("fig3_reference.png", "Fig. 3  Reference signal", "y_r_m", "y_r", e_unit),
+        ("fig4_disturbance.png", "Fig. 4  External disturbance (the spec's class)", "f_l_n",
+         header[6], ""),
+        ("fig5_position.png", f"Fig. 5  Output {x[0][0]}", "x_p_m", x[0][0], x[0][1]),
+        ("fig6_velocity.png", f"Fig. 6  State {x[1][0]}", "v_p_mps", x[1][0], x[1][1]),
+        ("fig7_pressure.png", f"Fig. 7  State {x[2][0]}", "p_l_pa", x[2][0], x[2][1]),
+        ("fig8_voltage.png", "Fig. 8  Command u (CSV u_applied_v)", "u_applied_v", "u", "V"),
+    ]
+
+
+def read_signals(path, units=None):
+    """(the CSV's columns as float arrays, keyed by their hydraulic names, its figures); a spec
+    plant's CSV (`units`: the scenario's "units") by position (ROLE_COLUMNS). BadInput naming
+    the file when it cannot be read."""
     import numpy as np
     try:
         with open(path) as f:
@@ -245,6 +362,15 @@ def read_signals(path):
             data = np.loadtxt(f, delimiter=",", ndmin=2)
     except (OSError, UnicodeDecodeError, ValueError) as e:
         raise BadInput(f"signals CSV '{path}': cannot read ({e})")
+    figures = FIGURES
+    if isinstance(units, dict) and header != ROLE_COLUMNS:
+        if len(header) != len(ROLE_COLUMNS) or header[:2] != ROLE_COLUMNS[:2] \
+                or not header[2].startswith("y_r_") or not header[9].startswith("e_"):
+            raise BadInput(f"signals CSV '{path}': not a spec plant's columns "
+                           f"({', '.join(ROLE_COLUMNS[:2])}, y_r_*, 3 states, w, u_cmd_v, "
+                           "u_applied_v, e_*)")
+        figures = spec_figures(header, units)
+        header = ROLE_COLUMNS
     need = {"t_s", "e_m"} | {f[2] for f in FIGURES}
     missing = sorted(need - set(header))
     if missing:
@@ -252,7 +378,7 @@ def read_signals(path):
     if data.shape[0] < 2 or data.shape[1] != len(header):
         raise BadInput(f"signals CSV '{path}': {data.shape[0]} row(s) of {data.shape[1]} "
                        f"column(s), want >= 2 rows of {len(header)}")
-    return {k: data[:, i] for i, k in enumerate(header)}
+    return {k: data[:, i] for i, k in enumerate(header)}, figures
 
 
 def load_series(groups):
@@ -267,17 +393,17 @@ def load_series(groups):
                 problems.append(f"scenario {s['name']}: no signals CSV '{path}'")
                 continue
             try:
-                found.append((s, label, read_signals(path)))
+                found.append((s, label, *read_signals(path, s.get("units"))))
             except BadInput as e:
                 problems.append(str(e))
     models_per_label = {}
-    for s, label, _ in found:
+    for s, label, _, _ in found:
         models_per_label.setdefault(s["plant_model"], set()).add(label)
     series = []
-    for s, label, cols in found:
+    for s, label, cols, figures in found:
         several = len(models_per_label[s["plant_model"]]) > 1
         variant = s["plant_model"] + (f", {label}" if several and label else "")
-        series.append(Series(s, cols, variant))
+        series.append(Series(s, cols, variant, figures))
     return series, problems
 
 
@@ -500,7 +626,7 @@ def signal_figure(series, spec):
     return fig
 
 
-def error_figure(series, window_s=ERROR_ENVELOPE_S, window_end_s=10.0):
+def error_figure(series, req, window_s=ERROR_ENVELOPE_S, window_end_s=10.0):
     """|e| on a log scale: per run the rolling max over window_s, the baseline's raw |e| faint
     beneath, the 20 um requirement and the last window_end_s the requirement is judged on."""
     import numpy as np
@@ -527,30 +653,32 @@ def error_figure(series, window_s=ERROR_ENVELOPE_S, window_end_s=10.0):
         if finite.size:
             lowest = min(lowest, float(finite.min()))
     # thick and ochre: not to be taken for a scenario's line (max is red)
-    ax.axhline(REQUIRED_ERROR_M, color="goldenrod", linewidth=2.2, alpha=0.8, label="requirement 20 um")
+    ax.axhline(req.error, color="goldenrod", linewidth=2.2, alpha=0.8,
+               label=f"requirement {req.error_text()}")
     if t_end > window_end_s:
         ax.axvspan(t_end - window_end_s, t_end, color="0.85", alpha=0.5, zorder=0,
                    label=f"judged: last {window_end_s:g} s")
     if math.isfinite(lowest):
         ax.set_ylim(bottom=max(floor, lowest / 30))
-    ax.set_title(f"Tracking error |e| = |x_p - y_r|: rolling max over {window_s:g} s per run\n"
+    y = series[0].figures[2][3]  # the output's symbol (x_p for the hydraulic plant)
+    ax.set_title(f"Tracking error |e| = |{y} - y_r|: rolling max over {window_s:g} s per run\n"
                  f"grey: raw |e| of {label_of(base, variants)}", fontsize=10)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("|e| (m)")
+    ax.set_ylabel(f"|e| ({req.unit})")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     fig.tight_layout()
     return fig
 
 
-def make_figures(series):
+def make_figures(series, req):
     """[(file name, matplotlib Figure)] for the series (at least one)."""
-    figs = [(spec[0], signal_figure(series, spec)) for spec in FIGURES]
-    figs.append((ERROR_FIGURE, error_figure(series)))
+    figs = [(spec[0], signal_figure(series, spec)) for spec in series[0].figures]
+    figs.append((ERROR_FIGURE, error_figure(series, req)))
     return figs
 
 
-def plots(groups):
+def plots(groups, req):
     """Draws the figures into the first group's folder: (written file names, problems)."""
     try:
         import matplotlib
@@ -565,7 +693,7 @@ def plots(groups):
     if not series:
         return [], problems
     written = []
-    for fname, fig in make_figures(series):
+    for fname, fig in make_figures(series, req):
         fig.savefig(os.path.join(groups[0][0], fname), dpi=110)
         plt.close(fig)
         written.append(fname)
@@ -585,9 +713,9 @@ def write_atomic(path, obj):
         raise
 
 
-def scenario_ok(s):
-    return (s["max_abs_error_m_last_10s"] <= REQUIRED_ERROR_M
-            and s["peak_abs_voltage_v"] <= REQUIRED_VOLTAGE_V
+def scenario_ok(s, req):
+    return (max_error(s) <= req.error
+            and s["peak_abs_voltage_v"] <= req.voltage
             and s["steps"] == s.get("steps_requested", s["steps"]))
 
 
@@ -631,11 +759,12 @@ def merge(a):
                                  key=lambda sc: sc["name"])
     merged.update(plant_model_fields(merged["scenarios"]))
     merged["shards"] = [s.get("shard", path) for path, s in shards]
-    ok = all(scenario_ok(sc) for sc in merged["scenarios"])
+    req = Requirements()  # sweeps run the hydraulic plant (no --spec)
+    ok = all(scenario_ok(sc, req) for sc in merged["scenarios"])
     head = {"status": "ok" if ok else "requirement_missed"}
     if not ok:
         head["reason"] = "scenario(s) missing the requirements: " + ", ".join(
-            sc["name"] for sc in merged["scenarios"] if not scenario_ok(sc))
+            sc["name"] for sc in merged["scenarios"] if not scenario_ok(sc, req))
     merged.pop("status", None)
     merged.pop("reason", None)
     merged = {**head, **merged}
@@ -645,7 +774,7 @@ def merge(a):
     except OSError as e:
         print(f"sil-report: error: cannot write {a.out}/summary.json: {e}", file=sys.stderr)
         return 1
-    print(table(merged["scenarios"]))
+    print(table(merged["scenarios"], req))
     return 0 if ok else 1
 
 
@@ -698,6 +827,11 @@ def main():
                   file=sys.stderr)
             return 2
 
+    try:
+        req = requirements_of(a.out)
+    except BadInput as e:
+        print(f"sil-report: error: {e}", file=sys.stderr)
+        return 2
     scenarios, problems = load_scenarios(a.out)
     have = {s["name"] for s in scenarios}
     missing = [n for n in a.expect if n not in have]
@@ -725,16 +859,16 @@ def main():
         "bus_backend": a.backend,
         "arith": a.arith,
         **plant_model_fields(scenarios),
-        "requirements": {"max_abs_error_m_last_10s": REQUIRED_ERROR_M, "peak_abs_voltage_v": REQUIRED_VOLTAGE_V},
+        "requirements": req.as_json(),
         "scenarios": scenarios,
     }
     if reasons:
         summary["status"] = "failed"
         summary["reason"] = "; ".join(reasons)
-    elif not all(scenario_ok(s) for s in scenarios):
+    elif not all(scenario_ok(s, req) for s in scenarios):
         summary["status"] = "requirement_missed"
         summary["reason"] = "scenario(s) missing the requirements: " + ", ".join(
-            s["name"] for s in scenarios if not scenario_ok(s))
+            s["name"] for s in scenarios if not scenario_ok(s, req))
     shard = os.environ.get("IMPTRACK_SHARD")
     if shard:
         summary["shard"] = shard
@@ -751,7 +885,7 @@ def main():
         groups = [(a.out, labels[0], scenarios)]
         if compare is not None:
             groups.append((a.compare, labels[1], compare))
-        figures, figure_problems = plots(groups)
+        figures, figure_problems = plots(groups, req)
     summary["figures"] = figures
     if figure_problems:  # the figures lack these runs; the results above are not affected
         summary["figure_problems"] = figure_problems
@@ -765,10 +899,10 @@ def main():
         print(f"sil-report: error: cannot write {a.out}/summary.json: {e}", file=sys.stderr)
         return 1
     if scenarios:
-        print(table(scenarios))
+        print(table(scenarios, req))
     if compare is not None:
         print(f"compared with {a.compare}:")
-        print(table(compare))
+        print(table(compare, req))
     if summary["status"] != "ok":
         print(f"sil-report: {summary['status']}: {summary.get('reason', '')}", file=sys.stderr)
     return 0 if summary["status"] == "ok" else 1
