@@ -214,6 +214,7 @@ int run(int argc, char** argv) {
                             cfg.steps,
                             actuator->model_name(),
                             actuator->extremes(),
+                            actuator->extremes() != nullptr ? &spec.nonlinear : nullptr,
                             cfg.sensor_layout};
   nlohmann::json j = plant::summary_json(info, st, port.stats().rx_kernel_drops, res.grid_overruns,
                                          realtime, failure);

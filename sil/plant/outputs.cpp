@@ -3,6 +3,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <numbers>
 #include <string>
 
 namespace imptrack::plant {
@@ -108,10 +109,39 @@ nlohmann::json summary_json(const RunInfo& run, const Stats& st, std::uint32_t k
                       {"spool_limit_time_s", e.spool_limit_s},
                       {"cavitation_time_s", e.cavitation_s},
                       {"end_stop_contacts", e.end_stop_contacts}};
+    if (run.nonlinear != nullptr)
+      j["nonlinear"]["parameters"] = nonlinear_params_json(*run.nonlinear);
   }
   j["status"] = failure.empty() ? "ok" : "failed";
   if (!failure.empty()) j["reason"] = failure;
   return j;
+}
+
+nlohmann::json nonlinear_params_json(const model::ElectroHydraulicParams& p) {
+  return {{"effects",
+           {{"spool_dynamics", p.spool_dynamics},
+            {"spool_stroke_limit", p.spool_stroke_limit},
+            {"turbulent_orifice", p.turbulent_orifice},
+            {"variable_volumes", p.variable_volumes},
+            {"cavitation", p.cavitation},
+            {"coulomb_friction", p.coulomb_friction},
+            {"end_stops", p.end_stops}}},
+          {"spool_natural_freq_hz", p.spool_omega / (2.0 * std::numbers::pi)},
+          {"spool_damping", p.spool_zeta},
+          {"spool_limit_voltage_v", p.spool_limit_voltage},
+          {"supply_pressure_pa", p.supply_pressure},
+          {"tank_pressure_pa", p.tank_pressure},
+          {"transition_pressure_pa", p.transition_pressure},
+          {"cavitation_pressure_pa", p.cavitation_pressure},
+          {"viscous_damping_n_s_per_m", p.k.damping},
+          {"coulomb_force_n", p.coulomb_force},
+          {"breakaway_force_n", p.stribeck_force},
+          {"stribeck_velocity_m_per_s", p.stribeck_velocity},
+          {"tanh_velocity_m_per_s", p.tanh_velocity},
+          {"half_stroke_m", p.half_stroke},
+          {"stop_stiffness_n_per_m", p.stop_stiffness},
+          {"stop_damping_n_s_per_m", p.stop_damping},
+          {"rk4_substeps", p.substeps}};
 }
 
 int commit_outputs(imptrack::sil::OutputFile& csv, imptrack::sil::OutputFile& summary,

@@ -10,6 +10,7 @@
 
 #include "imptrack/model/actuator.hpp"
 #include "imptrack/model/hydraulic.hpp"
+#include "imptrack/model/nonlinear_actuator.hpp"
 #include "imptrack/protocol/messages.hpp"
 #include "imptrack/sil/cli.hpp"
 #include "imptrack/sil/runtime.hpp"
@@ -66,17 +67,24 @@ struct RunInfo {
   long steps_requested;
   const char* plant_model = "linear";                 // "linear" | "nonlinear"
   const model::ActuatorExtremes* extremes = nullptr;  // the nonlinear plant's figures
-  const protocol::SensorLayout* layout = nullptr;     // null: the hydraulic one
+  // the nonlinear plant's parameters and switches, written with its figures (null: not known)
+  const model::ElectroHydraulicParams* nonlinear = nullptr;
+  const protocol::SensorLayout* layout = nullptr;  // null: the hydraulic one
 };
 
 // The summary JSON (the error keys and "units" by the layout: summary_json in outputs.cpp);
 // "status" is "ok" or "failed" with "reason" (failure non-empty);
 // "plant_model", and for a plant with chambers "nonlinear": chamber pressure ranges, time with
-// the spool at its stroke limit, time at the cavitation clamp, end-stop contacts.
+// the spool at its stroke limit, time at the cavitation clamp, end-stop contacts, and
+// "parameters": the model's parameters and switches as run (nonlinear_params_json).
 nlohmann::json summary_json(const RunInfo& run, const Stats& st, std::uint32_t kernel_drops,
                             std::int64_t grid_overruns,
                             const imptrack::sil::RealtimeReport& realtime,
                             const std::string& failure);
+
+// The nonlinear plant's parameters and switches (SI units; the spool's frequency in Hz), as
+// summary.json's "nonlinear"."parameters": what a run on that plant was run with.
+nlohmann::json nonlinear_params_json(const model::ElectroHydraulicParams& p);
 
 // All or nothing: the CSV of a failed run is removed, a complete one committed; the summary is
 // committed either way. Returns the exit code (kExitRunFailed on a failure or a write error).

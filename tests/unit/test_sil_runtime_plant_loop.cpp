@@ -5,6 +5,7 @@
 // whose COMMAND is missing; on the nonlinear plant (from plant::make_plant) the same, and the
 // summary names the model and carries its figures.
 #include <cstdio>
+#include <numbers>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -173,10 +174,26 @@ TEST(PlantLoopOnFakeBus, RunsTheNonlinearPlantAndTheSummaryCarriesItsFigures) {
   EXPECT_EQ(plant->state().p_l, ref.state().p_l);
   EXPECT_GT(plant->state().x_p, 0.0);  // 0.1 V moved the piston
 
-  const imptrack::plant::RunInfo info{
-      "n", spec.q, "lockstep", kRate, 0.0, 0, kSteps, plant->model_name(), plant->extremes()};
+  const imptrack::plant::RunInfo info{"n",
+                                      spec.q,
+                                      "lockstep",
+                                      kRate,
+                                      0.0,
+                                      0,
+                                      kSteps,
+                                      plant->model_name(),
+                                      plant->extremes(),
+                                      &spec.nonlinear};
   const nlohmann::json j =
       imptrack::plant::summary_json(info, r.stats, 0, 0, imptrack::sil::RealtimeReport{}, "");
+  // the parameters the run used, beside its figures
+  const nlohmann::json& par = j.at("nonlinear").at("parameters");
+  EXPECT_DOUBLE_EQ(par.at("spool_natural_freq_hz").get<double>(),
+                   spec.nonlinear.spool_omega / (2.0 * std::numbers::pi));
+  EXPECT_EQ(par.at("supply_pressure_pa").get<double>(), spec.nonlinear.supply_pressure);
+  EXPECT_EQ(par.at("breakaway_force_n").get<double>(), spec.nonlinear.stribeck_force);
+  EXPECT_EQ(par.at("rk4_substeps").get<int>(), spec.nonlinear.substeps);
+  EXPECT_EQ(par.at("effects").at("coulomb_friction").get<bool>(), spec.nonlinear.coulomb_friction);
   EXPECT_EQ(j.at("plant_model"), "nonlinear");
   const nlohmann::json& n = j.at("nonlinear");
   EXPECT_EQ(n.at("p1_min_pa").get<double>(), ref.extremes()->p1_min);

@@ -234,6 +234,8 @@ def extra_fields(s, prefix=""):
     for k, v in s.items():
         if not prefix and k in PLANT_KEYS:
             continue
+        if prefix == "nonlinear." and k == "parameters":  # the run's settings: once, under the table
+            continue
         if isinstance(v, dict):
             out += extra_fields(v, prefix + k + ".")
         else:
@@ -264,6 +266,13 @@ def table(scenarios, req):
             f"{max_error(s):>15.3e} {rms_error(s):>14.3e} "
             f"{s['peak_abs_voltage_v']:>11.3f} {s['sensor_frames']:>7d} {s['command_frames']:>7d}  "
             f"{'yes' if ok else 'NO'}")
+    params = {json.dumps(s["nonlinear"]["parameters"], sort_keys=True) for s in scenarios
+              if isinstance(s.get("nonlinear"), dict) and "parameters" in s["nonlinear"]}
+    for p in sorted(params):
+        flat = extra_fields({"parameters": json.loads(p)})
+        lines.append("  nonlinear plant: " + ", ".join(
+            f"{k.split('.', 1)[1]} {v:.4g}" if isinstance(v, float) else f"{k.split('.', 1)[1]} {json.dumps(v)}"
+            for k, v in flat))
     for s in scenarios:
         extra = extra_fields(s)
         if extra:

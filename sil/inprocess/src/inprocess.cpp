@@ -251,6 +251,7 @@ nlohmann::json plant_summary_json(const Scenario& scenario, const Settings& s, c
       r.steps_requested,
       plant::plant_model_name(s.plant_model),
       r.has_extremes ? &r.extremes : nullptr,
+      r.has_extremes ? &s.nonlinear : nullptr,
       s.spec != nullptr ? plant::spec_sensor_layout(*s.spec) : nullptr};
   nlohmann::json j = plant::summary_json(info, r.plant.stats, r.plant_kernel_drops,
                                          r.plant.grid_overruns, RealtimeReport{}, r.failure);
