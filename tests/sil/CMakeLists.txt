@@ -124,4 +124,10 @@ if(TARGET imptrack-sil-inprocess AND TARGET imptrack-fw-sil AND TARGET imptrack-
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spec_equivalence.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/out-spec-equivalence)
   set_tests_properties(sil_spec_equivalence PROPERTIES RESOURCE_LOCK vcan)
+  # Output feedback (the observer set) on the nonlinear plant over the real vcan, nominal and v5,
+  # 20 s each in one VM boot, against the in-process runs (observer_equivalence.sh).
+  imptrack_add_command_test(sil_observer_equivalence LABEL sil TIMEOUT 1200
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/observer_equivalence.sh ${PROJECT_SOURCE_DIR}
+            ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/out-observer-equivalence)
+  set_tests_properties(sil_observer_equivalence PROPERTIES RESOURCE_LOCK vcan)
 endif()

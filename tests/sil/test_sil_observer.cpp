@@ -10,7 +10,8 @@
 //     the byte (CSV), while the full-state run changes;
 //   - nonlinear plant (docs/nonlinear-plant.md): full state does not meet 20 um there (a known
 //     finding); the observer's figures beside it, asserted stable (no safe state, |u| within
-//     the valve's range) and no worse than full state by the factor stated below.
+//     the valve's range), no worse than full state by the factor stated below, and meeting the
+//     20 um requirement at every point (it does with the default friction, 16.6 um at v5).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -197,10 +198,10 @@ TEST(SilObserver, ADelayOtherThanTheEstimatorsIsRefused) {
 }
 
 // The nonlinear plant (every effect on, defaults): figures side by side. Asserted: every run
-// completes, never enters the safe state, |u| within the valve's range, and the observer's worst
+// completes, never enters the safe state, |u| within the valve's range, the observer's worst
 // tail error over the box at most kNonlinearFactor x full state's worst (the hunting limit cycle
 // of docs/nonlinear-plant.md is the friction's and the valve's; the observer must not make it
-// materially worse).
+// materially worse), and the observer loop within the 20 um requirement at every point.
 constexpr double kNonlinearFactor = 2.0;
 TEST(SilObserver, NonlinearPlantObserverBesideFullState) {
   ip::Settings set;
@@ -235,6 +236,12 @@ TEST(SilObserver, NonlinearPlantObserverBesideFullState) {
       worst_fs, worst_od, worst_ox, met_fs, met_od);
   EXPECT_LE(worst_od, kNonlinearFactor * worst_fs);
   EXPECT_LE(worst_ox, kNonlinearFactor * worst_fs);
+  // The tracking requirement on the nonlinear plant with the default friction and servo valve:
+  // held with position and load pressure measured (double and fixed point), at every point.
+  // Not a margin: with 1.5 times the seal friction v5 misses it (docs/nonlinear-plant.md).
+  EXPECT_EQ(met_od, 9);
+  EXPECT_LE(worst_od, kTailLimit);
+  EXPECT_LE(worst_ox, kTailLimit);
 }
 
 }  // namespace
