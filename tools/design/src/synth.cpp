@@ -348,16 +348,11 @@ ControllerFixed controller_fixed(const Spec& s, const std::vector<double>& f, do
   ControllerFixed cf;
   const std::size_t n = s.n(), r = s.r();
   const double ts = 1.0 / rate_hz;
-  const auto ri = static_cast<Eigen::Index>(r);
-  Eigen::VectorXd d(ri), f1(ri);
-  for (Eigen::Index i = 0; i < ri; ++i) {
-    d(i) = s.ref_d[static_cast<std::size_t>(i)];
-    f1(i) = f[static_cast<std::size_t>(i)];
-  }
-  const model::Compensator comp = model::compensator(d, f1);
-  const model::Discrete cd = model::zoh(comp.ac, comp.bc, ts);
-  const Eigen::MatrixXd& phi = cd.ad;
-  const Eigen::MatrixXd& gam = cd.bd;
+  // The exact zero-order-hold compensator: the header's unquantised coefficients.
+  const DiscreteCompensator ec = exact_compensator(s, f, ts);
+  const Eigen::MatrixXd& phi = ec.phi;
+  const Eigen::VectorXd& gam = ec.gam;
+  const Eigen::RowVectorXd& cc = ec.cc;
   std::vector<double> f2(f.begin() + static_cast<long>(r), f.end());
 
   // ---- range analysis and scaling
@@ -372,18 +367,18 @@ ControllerFixed controller_fixed(const Spec& s, const std::vector<double>& f, do
   for (std::size_t j = 0; j < n; ++j)
     sx[j] = f2[j] != 0 ? pow2_floor(su / std::abs(f2[j])) : pow2_ceil(s.state_range[j]);
   for (std::size_t i = 0; i < r; ++i) {
-    const double cci = comp.cc(static_cast<Eigen::Index>(i));
+    const double cci = cc(static_cast<Eigen::Index>(i));
     if (cci != 0) sc[i] = pow2_floor(su / std::abs(cci));
   }
   double sy = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < r; ++i) {
-    const double gi = std::abs(gam(static_cast<Eigen::Index>(i), 0));
+    const double gi = std::abs(gam(static_cast<Eigen::Index>(i)));
     if (sc[i] != 0 && gi != 0) sy = std::min(sy, sc[i] / gi);
   }
   sy = std::isfinite(sy) ? pow2_floor(sy) : pow2_ceil(2.0 * s.output_range);
   for (std::size_t i = 0; i < r; ++i) {
     if (sc[i] == 0) {
-      const double gi = std::abs(gam(static_cast<Eigen::Index>(i), 0));
+      const double gi = std::abs(gam(static_cast<Eigen::Index>(i)));
       sc[i] = gi != 0 ? pow2_ceil(gi * sy) : 1.0;
     }
   }
@@ -411,8 +406,8 @@ ControllerFixed controller_fixed(const Spec& s, const std::vector<double>& f, do
       phis[i][j] = phi(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) * sc[j] / sc[i];
       cmax = std::max(cmax, std::abs(phis[i][j]));
     }
-    gams[i] = gam(static_cast<Eigen::Index>(i), 0) * sy / sc[i];
-    ccs[i] = comp.cc(static_cast<Eigen::Index>(i)) * sc[i] / su;
+    gams[i] = gam(static_cast<Eigen::Index>(i)) * sy / sc[i];
+    ccs[i] = cc(static_cast<Eigen::Index>(i)) * sc[i] / su;
     cmax = std::max({cmax, std::abs(gams[i]), std::abs(ccs[i])});
   }
   for (std::size_t j = 0; j < n; ++j) {
@@ -464,15 +459,11 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   const std::size_t n = s.n(), r = s.r();
   const double ts = 1.0 / rate_hz;
   const auto ri = static_cast<Eigen::Index>(r);
-  Eigen::VectorXd d(ri), f1(ri);
-  for (Eigen::Index i = 0; i < ri; ++i) {
-    d(i) = s.ref_d[static_cast<std::size_t>(i)];
-    f1(i) = f[static_cast<std::size_t>(i)];
-  }
-  const model::Compensator comp = model::compensator(d, f1);
-  const model::Discrete cd = model::zoh(comp.ac, comp.bc, ts);
-  const Eigen::MatrixXd& phi = cd.ad;
-  const Eigen::MatrixXd& gam = cd.bd;
+  // The exact zero-order-hold compensator: the header's unquantised coefficients.
+  const DiscreteCompensator ec = exact_compensator(s, f, ts);
+  const Eigen::MatrixXd& phi = ec.phi;
+  const Eigen::VectorXd& gam = ec.gam;
+  const Eigen::RowVectorXd& cc = ec.cc;
   std::vector<double> f2(f.begin() + static_cast<long>(r), f.end());
 
   // ---- range analysis and scaling (controller_fixed)
@@ -501,7 +492,7 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
   };
   auto q_exact = [&](double v) { return std::ldexp(static_cast<double>(to_raw(v, qc)), -qc); };
   auto q_short = [](double v) { return ShortCoef::from_double(v).to_double(); };
-  const QuantisedAnalysis qa_ref = analyze_quantised(s, f, exact_compensator(s, f, ts), ts, delay);
+  const QuantisedAnalysis qa_ref = analyze_quantised(s, f, ec, ts, delay);
   const QuantisedAnalysis qa_fix = analyze_quantised(s, f, physical(q_exact), ts, delay);
   const QuantisedAnalysis qa_short = analyze_quantised(s, f, physical(q_short), ts, delay);
   // Short-coefficient range analysis: the same scaled signal ranges with the quantised
@@ -626,10 +617,10 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
     }
     o << "},\n    {";
     for (std::size_t i = 0; i < r; ++i)
-      o << (i ? ", " : "") << fmt(gam(static_cast<Eigen::Index>(i), 0));
+      o << (i ? ", " : "") << fmt(gam(static_cast<Eigen::Index>(i)));
     o << "},\n    {";
     for (std::size_t i = 0; i < r; ++i)
-      o << (i ? ", " : "") << fmt(comp.cc(static_cast<Eigen::Index>(i)));
+      o << (i ? ", " : "") << fmt(cc(static_cast<Eigen::Index>(i)));
     o << "},\n    {";
     for (std::size_t j = 0; j < n; ++j) o << (j ? ", " : "") << fmt(f2[j]);
     o << "},\n    " << fmt(-s.u_limit) << ",\n    " << fmt(s.u_limit) << "};\n\n";
