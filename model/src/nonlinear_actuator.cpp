@@ -17,6 +17,15 @@ double orifice_root(double dp, double p_tr) {
   return dp / std::sqrt(std::sqrt(dp * dp + p_tr * p_tr));
 }
 
+// tanh from one exp: std::tanh goes through expm1, and the two took over a third of the plant
+// step's time (perf) against a twelfth for as many exps. Exact up to the rounding of exp near 0
+// (absolute error below 3e-16, i.e. under 1e-13 N of a 300 N friction force); odd by
+// construction, and saturating without overflow.
+double smooth_sign(double x) {
+  const double e = std::exp(-2.0 * std::fabs(x));
+  return std::copysign((1.0 - e) / (1.0 + e), x);
+}
+
 S axpy(const S& s, const S& d, double a) {
   return {s.x_p + a * d.x_p, s.v_p + a * d.v_p, s.p1 + a * d.p1,
           s.p2 + a * d.p2,   s.x_v + a * d.x_v, s.w_v + a * d.w_v};
@@ -216,7 +225,7 @@ S NonlinearActuatorPlant::derivative(const S& s, double u, double f_l) const {
   if (p_.coulomb_friction) {
     const double r = s.v_p / p_.stribeck_velocity;
     force -= (p_.coulomb_force + (p_.stribeck_force - p_.coulomb_force) * std::exp(-r * r)) *
-             std::tanh(s.v_p / p_.tanh_velocity);
+             smooth_sign(s.v_p / p_.tanh_velocity);
   }
   if (p_.end_stops) {
     // Only pushes: the contact force is clipped at zero while the piston leaves the stop fast.
@@ -280,10 +289,16 @@ void NonlinearActuatorPlant::observe(double u) {
 void NonlinearActuatorPlant::step(double u) {
   if (!fault_.empty()) return;  // stopped: the state stays where it left the physical range
   const int n = p_.substeps;
+  // Stage times from the step counter (no accumulated rounding over a long run); a sub-step's
+  // end time is the next one's start, so the disturbance there is evaluated once for both.
+  auto time_at = [&](int j) {
+    return (static_cast<double>(k_) + static_cast<double>(j) / n) * t_s_;
+  };
+  double f1 = w_.at(time_at(0));
   for (int j = 0; j < n; ++j) {
-    // Stage times from the step counter (no accumulated rounding over a long run).
-    const double t0 = (static_cast<double>(k_) + static_cast<double>(j) / n) * t_s_;
-    const double f0 = w_.at(t0), fm = w_.at(t0 + 0.5 * h_), f1 = w_.at(t0 + h_);
+    const double t0 = time_at(j);
+    const double f0 = f1, fm = w_.at(t0 + 0.5 * h_);
+    f1 = w_.at(time_at(j + 1));
     const S k1 = derivative(s_, u, f0);
     const S k2 = derivative(axpy(s_, k1, 0.5 * h_), u, fm);
     const S k3 = derivative(axpy(s_, k2, 0.5 * h_), u, fm);

@@ -482,6 +482,10 @@ def goals(b):
               "met": (r >= 200) if r is not None else None})
     g.append({"goal": "agreement with dlsim <= 1e-9 m", "figure": dmax,
               "met": (dmax <= 1e-9) if dmax is not None else None})
+    # 1 ms of plant per step: 5000 ns of CPU is 200 x real time.
+    v = ((b.get("micro") or {}).get("benchmarks", {}).get("nonlinear_plant_step") or {}).get("cpu_ns")
+    g.append({"goal": "nonlinear plant step (1 ms, RK4 with its sub-steps) <= 5000 ns "
+              "(200 x real time)", "figure": v, "met": (v <= 5000) if v is not None else None})
     ip = (b.get("inprocess") or {}).get("double") or {}
     v = ip.get("steps_per_cpu_s", ip.get("steps_per_s"))
     g.append({"goal": "in-process SIL (full frame path, double, no outputs) >= 1e6 steps/s per core "

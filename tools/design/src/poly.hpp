@@ -75,6 +75,7 @@ std::vector<T> charpoly(const std::vector<std::vector<T>>& m, const T& zero, con
     std::vector<T> v(km, zero);  // v = B^l c
     for (std::size_t i = 0; i < km; ++i) v[i] = m[i][km];
     std::vector<T> ml;
+    ml.reserve(km);
     for (std::size_t l = 0; l + 1 < k; ++l) {
       T s = zero;
       for (std::size_t i = 0; i < km; ++i) s = s + m[km][i] * v[i];
@@ -83,7 +84,7 @@ std::vector<T> charpoly(const std::vector<std::vector<T>>& m, const T& zero, con
       for (std::size_t i = 0; i < km; ++i) {
         for (std::size_t j = 0; j < km; ++j) nv[i] = nv[i] + m[i][j] * v[j];
       }
-      v = nv;
+      v.swap(nv);
     }
     // new p (degree k) = (s - a) p - sum_j s^(k-2-j) sum_{i<=j} p_i m_{j-i}
     std::vector<T> np(k + 1, zero);

@@ -1132,7 +1132,8 @@ std::string class_summary(const Spec& s) {
     if (c == 0) continue;
     const std::size_t p = s.r() - 1 - i;
     os << (c < 0 ? " - " : " + ") << fmt_g(std::abs(c));
-    if (p > 0) os << " s" << (p > 1 ? "^" + std::to_string(p) : "");
+    if (p > 0) os << " s";
+    if (p > 1) os << '^' << p;
   }
   os << " (r = " << s.r() << ": lcm of reference [" << describe(s.ref_class.factors)
      << "] and disturbance [" << describe(s.dist_class.factors) << "])";

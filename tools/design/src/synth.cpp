@@ -592,7 +592,7 @@ std::string make_header(const Spec& s, const std::vector<double>& f, double rate
       << " boxes); sampled-data rho " << g6(qa.sd.rho) << " (delay " << delay << ")\n";
   };
   report("exact ZOH (kDouble)", qa_ref);
-  report("Q" + std::to_string(qc) + " (kFixed)", qa_fix);
+  report(std::string("Q").append(std::to_string(qc)).append(" (kFixed)"), qa_fix);
   report("short (kShort)", qa_short);
   o << "#pragma once\n\n#include <cstddef>\n#include <cstdint>\n\n#include "
        "\"imptrack/arith_short.hpp\"\n#include \"imptrack/controller.hpp\"\n#include "
