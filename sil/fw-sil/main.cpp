@@ -42,6 +42,7 @@
 #include "imptrack/sil/firmware_setup.hpp"
 #include "imptrack/sil/param_spec.hpp"
 #include "imptrack/sil/runtime.hpp"
+#include "imptrack/sil/sensor_set.hpp"
 
 namespace {
 
@@ -58,6 +59,8 @@ struct Options : fw::NodeOptions {
   std::string params = fw::kDefaultParamSet;
   bool list_params = false;
   std::string spec_path;
+  std::string sensor_set;  // --sensor-set (empty: the parameter set's layout)
+  const imptrack::protocol::SensorLayout* bus_layout = nullptr;  // the layout decoded (checked)
 };
 
 // params: ControllerParams, or fw::ObserverParams for a set with the estimator stage.
@@ -71,7 +74,7 @@ int run(const Options& opt, const Params& params, const imptrack::Scaling<3, R>&
     std::fprintf(stderr, "imptrack-fw-sil: parameters rejected: %s\n", imptrack::to_string(st));
     return imptrack::sil::kExitRunFailed;  // the build's own parameters: not the user's input
   }
-  const fw::ParamSet& set = *fw::find_param_set(opt.params);  // checked
+  const fw::ParamSet set = fw::on_sensor_set(*fw::find_param_set(opt.params), *opt.bus_layout);
   AxisT axis = fw::make_axis(ctrl, params, scaling, fw::supervisor_config(set));
   if (axis.fault() == imptrack::app::FaultCode::kSensorLayout) {
     // The node still runs and says so on the bus (STATUS: FAULT, 0x6330), as a board would.
@@ -198,6 +201,9 @@ int main(int argc, char** argv) {
   app.add_option("--spec", opt.spec_path,
                  "the design spec the plant runs: the parameter set must have been synthesised "
                  "for it (spec name, n, r, rate, delay), else exit 2");
+  app.add_option("--sensor-set", opt.sensor_set,
+                 "the SENSOR layout the bus carries (default: the parameter set's); a set that "
+                 "needs a signal it lacks refuses to start (FAULT 0x6330)");
   launch.add_to(app);
   ck.parse(app, argc, argv);
   const fw::ParamSet* set = fw::find_param_set(opt.params);
@@ -211,6 +217,12 @@ int main(int argc, char** argv) {
     if (!fw::load_spec(opt.spec_path, spec, why)) ck.usage(why);
     why = fw::spec_mismatch(*set, spec);
     if (!why.empty()) ck.usage("--spec: " + why);
+  }
+  opt.bus_layout = set->layout;
+  if (!opt.sensor_set.empty()) {
+    std::string why;
+    opt.bus_layout = imptrack::sil::choose_sensor_set(opt.sensor_set, *set->layout, why);
+    if (opt.bus_layout == nullptr) ck.usage("--sensor-set " + why);
   }
   // After the checks of --params and --spec: `--params X --spec F --list-params` checks them.
   if (opt.list_params) {

@@ -138,6 +138,13 @@ int run(int argc, char** argv) {
   app.add_option("--disturbance", o.disturbance_text,
                  "load force amplitude,omega,offset (N, rad/s, N)")
       ->capture_default_str();
+  app.add_option("--sensor-set", o.s.sensor_set,
+                 "the SENSOR layout on the bus, plant and firmware alike (default: the parameter "
+                 "set's); hydraulic_position_pressure leaves the velocity off the bus");
+  app.add_option("--pressure-offset", o.s.pressure_offset,
+                 "sensor model: the load pressure's zero error (Pa)");
+  app.add_option("--position-resolution", o.s.position_resolution,
+                 "sensor model: the position sensor's resolution (m; 0: the SENSOR LSB only)");
   app.add_flag("--no-log", o.no_log, "no candump.log (the log costs more than the simulation)");
   app.add_flag("--no-csv", o.no_csv, "no signals CSV");
   app.add_option("--params", o.s.params,
@@ -169,6 +176,9 @@ int run(int argc, char** argv) {
     ck.usage("--plant '" + o.plant + "': must be linear or nonlinear");
   }
   if (const std::string why = ip::check(o.s); !why.empty()) ck.usage(why);
+  if (const std::string why = ip::sensor_set_refusal(o.s); !why.empty()) {
+    std::fprintf(stderr, "%s: %s\n", kProg, why.c_str());
+  }
   const auto dv = plant::parse_list(o.disturbance_text, 3, "--disturbance", ck);
   ck.real("--disturbance amplitude", dv[0], plant::lim::kForce);
   ck.real("--disturbance omega", dv[1], plant::lim::kOmega);

@@ -45,6 +45,8 @@ def parser():
                     help="the firmware's parameter set (imptrack-fw-sil --params)")
     ap.add_argument("--spec", help="a design spec: the plant's (imptrack-plant --spec; --plant "
                     "must be linear) and checked by the firmware (imptrack-fw-sil --spec)")
+    ap.add_argument("--sensor-set", help="the SENSOR layout on the bus, passed to plant and "
+                    "firmware (--sensor-set of both; default: each its own)")
     ap.add_argument("--sched-fifo", metavar="PRIO", type=_priority,
                     help="SCHED_FIFO priority 1..99, passed to plant and firmware")
     ap.add_argument("--mlockall", action="store_true", help="passed to plant and firmware")
@@ -80,6 +82,8 @@ def main(argv):
     if a.params != "hydraulic_1khz" or a.spec:
         fw_args += ["--params", a.params]
     spec_args = ["--spec", a.spec] if a.spec else []
+    if a.sensor_set:
+        spec_args += ["--sensor-set", a.sensor_set]
     fw_args += spec_args
     if a.realtime:
         mode_args = ["--realtime", "--substeps", substeps]

@@ -54,7 +54,7 @@ struct LoopConfig {
   double ref_amplitude = 0.02, ref_omega = 0.2;
   double u_limit = 10.0;
   std::uint64_t noise_seed = 0;
-  double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;
+  SensorModel sensors;
   bool zero_on_command_loss = true;  // false: hold the last command
   int command_loss_periods = 5;
   // The SENSOR frame's layout (a spec's plant: spec_sensor_layout); state i of the plant goes
@@ -206,16 +206,21 @@ class PlantLoop {
     sen.counter = counter_;
     // Without noise the draws are skipped (x + 0 * g == x): they were a fifth of an in-process
     // step. With any noise all three are drawn, so each channel's stream stays the same.
-    const bool noisy =
-        cfg_.noise_position != 0.0 || cfg_.noise_velocity != 0.0 || cfg_.noise_pressure != 0.0;
+    const bool noisy = cfg_.sensors.noise_position != 0.0 || cfg_.sensors.noise_velocity != 0.0 ||
+                       cfg_.sensors.noise_pressure != 0.0;
     // The sensor's encoder: the layout's signals (an absent one is not sent).
     const protocol::SensorLayout& layout = *cfg_.sensor_layout;
-    sen.position =
-        layout.x[0].signal.to_raw(noisy ? x.x_p + cfg_.noise_position * gauss_(rng_) : x.x_p);
-    sen.velocity =
-        layout.x[1].signal.to_raw(noisy ? x.v_p + cfg_.noise_velocity * gauss_(rng_) : x.v_p);
-    sen.pressure =
-        layout.x[2].signal.to_raw(noisy ? x.p_l + cfg_.noise_pressure * gauss_(rng_) : x.p_l);
+    double x_meas = noisy ? x.x_p + cfg_.sensors.noise_position * gauss_(rng_) : x.x_p;
+    if (cfg_.sensors.position_resolution > 0.0) {
+      x_meas = cfg_.sensors.position_resolution *
+               std::nearbyint(x_meas / cfg_.sensors.position_resolution);
+    }
+    sen.position = layout.x[0].signal.to_raw(x_meas);
+    sen.velocity = layout.x[1].signal.to_raw(
+        noisy ? x.v_p + cfg_.sensors.noise_velocity * gauss_(rng_) : x.v_p);
+    sen.pressure = layout.x[2].signal.to_raw(
+        (noisy ? x.p_l + cfg_.sensors.noise_pressure * gauss_(rng_) : x.p_l) +
+        cfg_.sensors.pressure_offset);
     protocol::Payload p{};
     protocol::encode(ref, p);
     if constexpr (requires(std::size_t n) { port_.send_many(nullptr, 0, n); }) {

@@ -28,6 +28,7 @@
 #include "imptrack/model/nonlinear_actuator.hpp"
 #include "imptrack/sil/cli.hpp"
 #include "imptrack/sil/runtime.hpp"
+#include "imptrack/sil/sensor_set.hpp"
 #include "loop.hpp"
 #include "options.hpp"
 #include "outputs.hpp"
@@ -137,6 +138,16 @@ int run(int argc, char** argv) {
   }
   if (o.linearize) return write_linearisation(o, q, spec.nonlinear, ck);
 
+  // The SENSOR layout sent: the plant's own (the spec's plant.states: checked above), or another
+  // sensor set of the same states.
+  const imptrack::protocol::SensorLayout* sensor_set =
+      with_spec ? plant::spec_sensor_layout(dspec) : &imptrack::protocol::kHydraulicSensor;
+  if (!o.sensor_set.empty()) {
+    std::string why;
+    sensor_set = imptrack::sil::choose_sensor_set(o.sensor_set, *sensor_set, why);
+    if (sensor_set == nullptr) ck.usage("--sensor-set " + why);
+  }
+
   // Outputs next: an unwritable path is bad input, found before the bus is touched.
   imptrack::sil::OutputFile csv, summary;
   std::string err;
@@ -164,12 +175,14 @@ int run(int argc, char** argv) {
   cfg.ref_omega = o.ref_omega;
   cfg.u_limit = o.u_limit;
   cfg.noise_seed = o.noise_seed;
-  cfg.noise_position = o.noise_position;
-  cfg.noise_velocity = o.noise_velocity;
-  cfg.noise_pressure = o.noise_pressure;
+  cfg.sensors.noise_position = o.noise_position;
+  cfg.sensors.noise_velocity = o.noise_velocity;
+  cfg.sensors.noise_pressure = o.noise_pressure;
+  cfg.sensors.pressure_offset = o.pressure_offset;
+  cfg.sensors.position_resolution = o.position_resolution;
   cfg.zero_on_command_loss = o.on_command_loss == "zero";
   cfg.command_loss_periods = o.command_loss_periods;
-  if (with_spec) cfg.sensor_layout = plant::spec_sensor_layout(dspec);  // checked above
+  cfg.sensor_layout = sensor_set;
 
   spec.period_s = 1.0 / o.rate_hz / cfg.substeps;
   if (with_spec) {
@@ -215,7 +228,8 @@ int run(int argc, char** argv) {
                             actuator->model_name(),
                             actuator->extremes(),
                             actuator->extremes() != nullptr ? &spec.nonlinear : nullptr,
-                            cfg.sensor_layout};
+                            cfg.sensor_layout,
+                            cfg.sensors};
   nlohmann::json j = plant::summary_json(info, st, port.stats().rx_kernel_drops, res.grid_overruns,
                                          realtime, failure);
   if (with_spec) j["spec"] = plant::spec_json(dspec, point);

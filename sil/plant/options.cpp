@@ -77,6 +77,19 @@ void add_options(CLI::App& app, Options& o) {
                  with_range("sensor noise std", lim::kNoiseVelocity));
   app.add_option("--noise-pressure", o.noise_pressure,
                  with_range("sensor noise std", lim::kNoisePressure));
+  app.add_option("--pressure-offset", o.pressure_offset,
+                 with_range("sensor model: the load pressure's zero error (the two chamber "
+                            "transducers' offsets, as P_L sees them), added to every sample",
+                            lim::kPressureOffset));
+  app.add_option("--position-resolution", o.position_resolution,
+                 with_range("sensor model: the position sensor's resolution; the measured "
+                            "position is rounded to a multiple of it (0: the SENSOR signal's "
+                            "LSB only)",
+                            lim::kPositionResolution));
+  app.add_option("--sensor-set", o.sensor_set,
+                 "the SENSOR layout sent (the plant's own when not given): "
+                 "hydraulic_position_pressure leaves the velocity off the bus (its DBC: "
+                 "firmware/protocol/imptrack_hydraulic_position_pressure.dbc)");
   app.add_option("--on-command-loss", o.on_command_loss,
                  "realtime, sync frames: reaction when no valid COMMAND arrived for "
                  "--command-loss-periods: hold the last command, or zero (the valve's "
@@ -148,6 +161,8 @@ void validate(const Options& o, const CLI::App& app, const imptrack::sil::Checke
   ck.real("--noise-position", o.noise_position, kNoisePosition);
   ck.real("--noise-velocity", o.noise_velocity, kNoiseVelocity);
   ck.real("--noise-pressure", o.noise_pressure, kNoisePressure);
+  ck.real("--pressure-offset", o.pressure_offset, kPressureOffset);
+  ck.real("--position-resolution", o.position_resolution, kPositionResolution);
   ck.integer("--substeps", o.substeps, kSubsteps);
   ck.integer("--command-loss-periods", o.command_loss_periods, kCommandLossPeriods);
   if (o.realtime && 1e9 / o.rate_hz * o.time_scale / o.substeps < 1000.0) {

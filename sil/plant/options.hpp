@@ -35,6 +35,9 @@ struct Options {
   double u_limit = 10.0;
   std::uint64_t noise_seed = 0;
   double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;
+  double pressure_offset = 0.0;      // Pa: the transducers' zero error in the measured P_L
+  double position_resolution = 0.0;  // m: the position sensor's step (0: the SENSOR signal's LSB)
+  std::string sensor_set;            // SENSOR layout sent (empty: the plant's own)
   double window_s = 10.0;
   int substeps = 10;
   std::string on_command_loss = "zero";  // realtime: hold | zero
@@ -64,6 +67,8 @@ constexpr Range kULimit{1e-3, 16.38, "V"};      // COMMAND's ValveVoltage range 
 constexpr Range kNoisePosition{0.0, 0.2, "m"};  // beyond a signal's range noise is meaningless
 constexpr Range kNoiseVelocity{0.0, 0.8, "m/s"};
 constexpr Range kNoisePressure{0.0, 1.6e7, "Pa"};
+constexpr Range kPressureOffset{-1.6e7, 1.6e7, "Pa"};
+constexpr Range kPositionResolution{0.0, 0.01, "m"};
 constexpr Range kWindow{0.0, 1e6, "s"};
 constexpr Range kSubsteps{1, 100, ""};
 constexpr Range kCommandLossPeriods{1, 1e6, ""};

@@ -28,7 +28,7 @@ std::string unit_suffix(const char* unit) {
 }  // namespace
 
 std::string csv_header(const protocol::SensorLayout& layout) {
-  if (&layout == &protocol::kHydraulicSensor) {
+  if (protocol::same_states(layout, protocol::kHydraulicSensor)) {
     return "k,t_s,y_r_m,x_p_m,v_p_mps,p_l_pa,f_l_n,u_cmd_v,u_applied_v,e_m\n";
   }
   // Another plant: the states by the layout's names and units; the disturbance's unit is the
@@ -63,7 +63,9 @@ nlohmann::json summary_json(const RunInfo& run, const Stats& st, std::uint32_t k
       st.n_window > 0 ? std::sqrt(st.sum_sq_window / static_cast<double>(st.n_window)) : 0.0;
   // The hydraulic axis's error in m (the keys every report reads); another plant's in the unit
   // of its position signal, named in "units".
-  const bool hydraulic = run.layout == nullptr || run.layout == &protocol::kHydraulicSensor;
+  const protocol::SensorLayout& layout =
+      run.layout != nullptr ? *run.layout : protocol::kHydraulicSensor;
+  const bool hydraulic = protocol::same_states(layout, protocol::kHydraulicSensor);
   nlohmann::json j = {
       {"name", run.name},
       {"q", {{"beta", run.q.beta}, {"ktp", run.q.ktp}, {"kf", run.q.kf}}},
@@ -94,10 +96,27 @@ nlohmann::json summary_json(const RunInfo& run, const Stats& st, std::uint32_t k
       {"realtime", imptrack::sil::to_json(realtime)}};
   if (!hydraulic) {
     nlohmann::json units = nlohmann::json::object();
-    units["sensor_layout"] = run.layout->name;
-    units["error"] = run.layout->x[0].unit;
-    for (const protocol::SensorSignal& s : run.layout->x) units[s.state] = s.unit;
+    units["sensor_layout"] = layout.name;
+    units["error"] = layout.x[0].unit;
+    for (const protocol::SensorSignal& s : layout.x) units[s.state] = s.unit;
     j["units"] = units;
+  }
+  {
+    const SensorModel& m = run.sensors;
+    const double noise[3] = {m.noise_position, m.noise_velocity, m.noise_pressure};
+    nlohmann::json sig = nlohmann::json::object();
+    for (std::size_t i = 0; i < protocol::kSensorStates; ++i) {
+      const protocol::SensorSignal& s = layout.x[i];
+      nlohmann::json e = {{"signal", s.name},
+                          {"present", s.present},
+                          {"unit", s.unit},
+                          {"lsb", s.signal.factor},
+                          {"noise_std", noise[i]}};
+      if (i == 0) e["resolution"] = m.position_resolution;
+      if (i == 2) e["offset"] = m.pressure_offset;
+      sig[s.state] = e;
+    }
+    j["sensors"] = {{"set", layout.name}, {"signals", sig}};
   }
   j["plant_model"] = run.plant_model;
   if (run.extremes != nullptr) {

@@ -56,6 +56,14 @@ void write_csv_header(std::FILE* f,
 // written): the u_cmd column says "nan".
 void write_csv_row(std::FILE* f, const CsvRow& r, bool with_u_cmd);
 
+// The sensors' error models, applied by the plant's SENSOR encoder to the states 0, 1, 2 in the
+// layout's units (all 0: exact up to the signals' LSBs). Noise draws come from the loop's seed.
+struct SensorModel {
+  double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;  // standard deviations
+  double pressure_offset = 0.0;      // state 2's zero error (the hydraulic P_L: Pa)
+  double position_resolution = 0.0;  // state 0 rounded to a multiple of this (0: not rounded)
+};
+
 // The summary's settings part: what was run.
 struct RunInfo {
   std::string name;
@@ -70,10 +78,12 @@ struct RunInfo {
   // the nonlinear plant's parameters and switches, written with its figures (null: not known)
   const model::ElectroHydraulicParams* nonlinear = nullptr;
   const protocol::SensorLayout* layout = nullptr;  // null: the hydraulic one
+  SensorModel sensors{};
 };
 
 // The summary JSON (the error keys and "units" by the layout: summary_json in outputs.cpp);
-// "status" is "ok" or "failed" with "reason" (failure non-empty);
+// "status" is "ok" or "failed" with "reason" (failure non-empty); "sensors": the sensor set
+// sent and, per state, whether it is on the bus and its error model;
 // "plant_model", and for a plant with chambers "nonlinear": chamber pressure ranges, time with
 // the spool at its stroke limit, time at the cavitation clamp, end-stop contacts, and
 // "parameters": the model's parameters and switches as run (nonlinear_params_json).

@@ -9,6 +9,7 @@
 #include "imptrack/model/hydraulic.hpp"
 #include "imptrack/sil/firmware_setup.hpp"
 #include "imptrack/sil/param_spec.hpp"
+#include "imptrack/sil/sensor_set.hpp"
 #include "options.hpp"  // sil/plant: the option ranges (lim)
 #include "outputs.hpp"
 #include "spec_plant.hpp"  // sil/plant: a design spec's plant and reference
@@ -31,6 +32,13 @@ std::string range(const char* field, double lo, double hi, const char* unit) {
   return buf;
 }
 
+// The SENSOR layout on the bus: the settings' sensor set, else the parameter set's (check() has
+// made sure both exist and carry the plant's states).
+const protocol::SensorLayout* bus_sensor_set(const Settings& s) {
+  if (s.sensor_set.empty()) return fw::find_param_set(s.params)->layout;
+  return protocol::find_sensor_layout_named(s.sensor_set.c_str());
+}
+
 plant::LoopConfig loop_config(const Settings& s, const char* interface) {
   plant::LoopConfig cfg;
   cfg.mode = plant::Mode::kLockstep;
@@ -44,11 +52,12 @@ plant::LoopConfig loop_config(const Settings& s, const char* interface) {
   // A spec's plant takes the spec's input range (its target.u_limit), as imptrack-plant does.
   cfg.u_limit = s.spec != nullptr ? s.spec->u_limit : s.u_limit;
   cfg.noise_seed = s.noise_seed;
-  cfg.noise_position = s.noise_position;
-  cfg.noise_velocity = s.noise_velocity;
-  cfg.noise_pressure = s.noise_pressure;
-  // The plant's sensor: the spec's layout (the parameter set's, as check() made sure).
-  if (s.spec != nullptr) cfg.sensor_layout = plant::spec_sensor_layout(*s.spec);
+  cfg.sensors.noise_position = s.noise_position;
+  cfg.sensors.noise_velocity = s.noise_velocity;
+  cfg.sensors.noise_pressure = s.noise_pressure;
+  cfg.sensors.pressure_offset = s.pressure_offset;
+  cfg.sensors.position_resolution = s.position_resolution;
+  cfg.sensor_layout = bus_sensor_set(s);
   // Simulated time does not pass while the plant waits (the pump answers at once or never):
   // the timeouts only bound a wait that cannot happen here.
   return cfg;
@@ -70,7 +79,8 @@ Result run_scenario(const Scenario& sc, const Settings& s, const Outputs& o, con
     return r;
   }
   const fw::ParamSet& set = *fw::find_param_set(s.params);  // checked
-  AxisT axis = fw::make_axis(ctrl, params, scaling, fw::supervisor_config(set));
+  AxisT axis = fw::make_axis(ctrl, params, scaling,
+                             fw::supervisor_config(fw::on_sensor_set(set, *cfg.sensor_layout)));
 
   Bus bus(o.interface);
   bus.reset_time_ns(o.log_t0_ns - bus.frame_spacing_ns());  // the boot-up STATUS at log_t0_ns
@@ -144,7 +154,7 @@ std::string check(const Settings& s) {
   if (set == nullptr) {
     return "params: unknown parameter set '" + s.params + "'; known: " + fw::param_set_names();
   }
-  if (s.spec == nullptr && set->layout != &protocol::kHydraulicSensor) {
+  if (s.spec == nullptr && !protocol::same_states(*set->layout, protocol::kHydraulicSensor)) {
     return "params: the set '" + s.params + "' is for the SENSOR layout '" + set->layout->name +
            "' (spec '" + set->spec + "'): it runs with that spec only";
   }
@@ -197,10 +207,37 @@ std::string check(const Settings& s) {
   if (!in(s.noise_pressure, lim::kNoisePressure.lo, lim::kNoisePressure.hi)) {
     return range("noise_pressure", lim::kNoisePressure.lo, lim::kNoisePressure.hi, "Pa");
   }
+  if (!in(s.pressure_offset, lim::kPressureOffset.lo, lim::kPressureOffset.hi)) {
+    return range("pressure_offset", lim::kPressureOffset.lo, lim::kPressureOffset.hi, "Pa");
+  }
+  if (!in(s.position_resolution, lim::kPositionResolution.lo, lim::kPositionResolution.hi)) {
+    return range("position_resolution", lim::kPositionResolution.lo, lim::kPositionResolution.hi,
+                 "m");
+  }
+  if (!s.sensor_set.empty()) {
+    std::string why;
+    if (choose_sensor_set(s.sensor_set, *set->layout, why) == nullptr) {
+      return "sensor_set: " + why;
+    }
+  }
   if (s.status_every < 0 || s.status_every > 1000000) {
     return "status_every: must be an integer in [0, 1000000] cycles";
   }
   return {};
+}
+
+std::string sensor_set_refusal(const Settings& s) {
+  const fw::ParamSet& set = *fw::find_param_set(s.params);
+  const protocol::SensorLayout& bus = *bus_sensor_set(s);
+  const protocol::SignalMask missing = bus.missing(set.needs);
+  std::string names;
+  for (std::size_t i = 0; i < protocol::kSensorStates; ++i) {
+    if ((missing & protocol::signal_bit(i)) != 0)
+      names += (names.empty() ? "" : ", ") + std::string(bus.x[i].state);
+  }
+  if (names.empty()) return {};
+  return "parameters '" + s.params + "' need " + names + ", which the sensor set '" + bus.name +
+         "' does not provide: the firmware refuses to start (fault 0x6330)";
 }
 
 Result run(const Scenario& scenario, const Settings& settings, const Outputs& outputs) {
@@ -252,7 +289,9 @@ nlohmann::json plant_summary_json(const Scenario& scenario, const Settings& s, c
       plant::plant_model_name(s.plant_model),
       r.has_extremes ? &r.extremes : nullptr,
       r.has_extremes ? &s.nonlinear : nullptr,
-      s.spec != nullptr ? plant::spec_sensor_layout(*s.spec) : nullptr};
+      bus_sensor_set(s),
+      {s.noise_position, s.noise_velocity, s.noise_pressure, s.pressure_offset,
+       s.position_resolution}};
   nlohmann::json j = plant::summary_json(info, r.plant.stats, r.plant_kernel_drops,
                                          r.plant.grid_overruns, RealtimeReport{}, r.failure);
   j["bus"] = "inprocess";

@@ -130,6 +130,16 @@ inline constexpr SensorLayout kHydraulicSensor{
      {"Velocity", "v_p", "m/s", {34, 13, 2e-4}, true},    // +-0.8192 m/s
      {"Pressure", "P_L", "Pa", {47, 17, 250.0}, true}}};  // +-16.38 MPa
 
+// The hydraulic axis without a velocity sensor: position and load pressure, at kHydraulicSensor's
+// places and scalings (firmware/protocol/imptrack_hydraulic_position_pressure.dbc). Bits 34..46
+// are not on the wire (sent as 0); a parameter set that feeds back the measured velocity refuses
+// this layout.
+inline constexpr SensorLayout kHydraulicPositionPressureSensor{
+    "hydraulic_position_pressure",
+    {kHydraulicSensor.x[0],
+     {"Velocity", "v_p", "m/s", kHydraulicSensor.x[1].signal, false},
+     kHydraulicSensor.x[2]}};
+
 // The DC-motor position servo of tools/design/specs/dc_motor.toml
 // (firmware/protocol/imptrack_dc_motor.dbc). Ranges from the spec's physics: |u| <= 12 V,
 // K = 0.0274 V s/rad, R >= 4 ohm.
@@ -145,9 +155,10 @@ inline constexpr SensorLayout kDcMotorSensor{"dc_motor",
                                               {"Speed", "omega", "rad/s", {34, 18, 4e-3}, true},
                                               {"Current", "i_a", "A", {52, 12, 4e-3}, true}}};
 
-// Every layout the firmware and the plant know (the plant picks the one whose states are its
-// spec's plant.states).
-inline constexpr const SensorLayout* kSensorLayouts[] = {&kHydraulicSensor, &kDcMotorSensor};
+// Every layout (sensor set) the firmware and the plant know. The plant of a spec picks the first
+// whose states are its plant.states; --sensor-set picks one by name.
+inline constexpr const SensorLayout* kSensorLayouts[] = {
+    &kHydraulicSensor, &kHydraulicPositionPressureSensor, &kDcMotorSensor};
 
 constexpr bool same_name(const char* a, const char* b) noexcept {
   while (*a != '\0' && *a == *b) {
@@ -167,6 +178,22 @@ constexpr const SensorLayout* find_sensor_layout(const char* const* states,
     if (same) return l;
   }
   return nullptr;
+}
+
+// The layout called `name`, or null.
+constexpr const SensorLayout* find_sensor_layout_named(const char* name) noexcept {
+  for (const SensorLayout* l : kSensorLayouts) {
+    if (same_name(name, l->name)) return l;
+  }
+  return nullptr;
+}
+
+// Whether two layouts carry the same states in the same order (one plant's sensor sets).
+constexpr bool same_states(const SensorLayout& a, const SensorLayout& b) noexcept {
+  for (std::size_t i = 0; i < kSensorStates; ++i) {
+    if (!same_name(a.x[i].state, b.x[i].state)) return false;
+  }
+  return true;
 }
 
 struct SensorMsg {

@@ -77,7 +77,7 @@ inline constexpr ParamSet kParamSets[] = {
                                 protocol::kDcMotorSensor, app::kDcMotorLimits),
     // the shipped gains with position and load pressure only: the velocity from the observer
     param_set<oc_::kN, oc_::kR>(kObserverParamSet, "hydraulic_observer", oc_::kRateHz,
-                                oc_::kDelaySamples, protocol::kHydraulicSensor,
+                                oc_::kDelaySamples, protocol::kHydraulicPositionPressureSensor,
                                 app::kHydraulicLimits,
                                 protocol::signal_bit(0) | protocol::signal_bit(2)),
 };
@@ -85,6 +85,14 @@ inline constexpr ParamSet kParamSets[] = {
 // The axis's supervision for the set: its sensor layout, limits and needed signals.
 constexpr app::SupervisorConfig supervisor_config(const ParamSet& p) {
   return app::supervisor_config(*p.layout, *p.limits, p.needs);
+}
+
+// The set on a bus whose SENSOR frames have `layout` (a run's sensor set, of the set's plant:
+// imptrack/sil/sensor_set.hpp): the axis decodes that layout, and refuses to start when it lacks
+// a signal the set needs.
+constexpr ParamSet on_sensor_set(ParamSet p, const protocol::SensorLayout& layout) {
+  p.layout = &layout;
+  return p;
 }
 
 // The set called `name`, or null.

@@ -54,7 +54,8 @@ inline std::string spec_mismatch(const ParamSet& p, const design::Spec& s) {
     return head + "rate: the spec's target.rate_hz is " + std::to_string(s.rate_hz) +
            " Hz, the parameters' " + std::to_string(p.rate_hz) + " Hz";
   }
-  if (const protocol::SensorLayout* l = spec_layout(s); l != p.layout) {
+  if (const protocol::SensorLayout* l = spec_layout(s);
+      l == nullptr || !protocol::same_states(*l, *p.layout)) {
     return head + "plant.states: the parameters' SENSOR layout is '" + p.layout->name +
            "', the spec's states are " +
            (l == nullptr ? "in no layout" : "the layout '" + std::string(l->name) + "'");

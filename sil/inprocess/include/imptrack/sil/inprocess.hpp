@@ -54,6 +54,11 @@ struct Settings {
   double u_limit = 10.0;  // with a spec: the spec's target.u_limit instead
   std::uint64_t noise_seed = 0;
   double noise_position = 0.0, noise_velocity = 0.0, noise_pressure = 0.0;
+  double pressure_offset = 0.0;      // the load pressure's zero error (Pa)
+  double position_resolution = 0.0;  // the position sensor's resolution (m; 0: the LSB only)
+  // The SENSOR layout on the bus, for plant and firmware alike (empty: the parameter set's own;
+  // imptrack/sil/sensor_set.hpp). A set needing a signal it lacks refuses to start (FAULT).
+  std::string sensor_set;
   int status_every = 100;  // firmware: cycles per STATUS heartbeat (0: none)
   // The firmware's compiled-in parameter set (imptrack/sil/firmware_setup.hpp, kParamSets).
   std::string params = "hydraulic_1khz";
@@ -99,6 +104,10 @@ struct Result {
 // Empty when the settings are valid (with a spec: the parameter set matches it and the bus can
 // carry its plant), else one line naming the field and its allowed range.
 std::string check(const Settings& s);
+
+// Non-empty for valid settings whose firmware will refuse to start (FAULT 0x6330, the null
+// command): the parameter set needs a SENSOR signal the sensor set lacks, named here.
+std::string sensor_set_refusal(const Settings& s);
 
 // One scenario in lockstep. Invalid settings: a Result with failure set and nothing written.
 Result run(const Scenario& scenario, const Settings& settings, const Outputs& outputs = {});
