@@ -42,3 +42,11 @@ imptrack_add_command_test(design_estimator_header_matches_tool LABEL design TIME
           "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp"
           "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_observer_1khz.hpp"
           "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_observer_1khz_estimator.hpp")
+# The difference set's estimator header (the filtered difference, same spec and gains; its
+# controller header is the observer set's) against the tool's output.
+imptrack_add_command_test(design_difference_header_matches_tool LABEL design TIMEOUT 900
+  COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/check_difference_header.sh" $<TARGET_FILE:imptrack_design>
+          "${PROJECT_SOURCE_DIR}/tools/design/specs/hydraulic_observer.toml"
+          "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_1khz.hpp"
+          "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_observer_1khz.hpp"
+          "${PROJECT_SOURCE_DIR}/firmware/include/imptrack/params/hydraulic_difference_1khz_estimator.hpp")

@@ -1,5 +1,6 @@
 // imptrack-design: the paper's finite-step design, robust-stability certificates, sampled-data
 // verification and the firmware parameter header. See tools/design/README.md.
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -142,7 +143,7 @@ std::string q_str(const Spec& s, const std::vector<double>& q) {
 
 struct Options {
   std::string spec = imptrack::tools::data_file("specs/hydraulic.toml");
-  std::string json, header, gains, estimator_header;
+  std::string json, header, gains, estimator_header, difference_header;
   double rate = 0;
   int delay = -1;
   bool no_min_rate = false;
@@ -247,6 +248,7 @@ Json output_feedback_report(const Spec& s, const std::vector<double>& f, double 
   for (std::size_t i : r.measured) j["measured"].push_back(s.states[i]);
   j["rho_required"] = r.rho_required;
   j["observer_certified"] = r.observer_certified;
+  j["difference_certified"] = r.difference_certified;
   auto num = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
   for (const LoopCertificate& c : r.loops) {
     Json l = {{"estimator", c.name}, {"applicable", c.applicable}};
@@ -557,6 +559,29 @@ std::string estimator_header(const Options& o, const Spec& s, const OutputFeedba
   return make_estimator_header(s, r, f, o.rate, o.delay, provenance);
 }
 
+// The namespace of the filtered difference's header: its file name without ".hpp".
+std::string difference_namespace(const std::string& path) {
+  return std::filesystem::path(path).stem().string();
+}
+
+// The filtered difference's header text, the same rule as estimator_header.
+std::string difference_header(const Options& o, const Spec& s, const OutputFeedbackReport& r,
+                              const std::vector<double>& f, const std::string& provenance,
+                              bool& ok) {
+  ok = true;
+  if (o.difference_header.empty()) return "";
+  if (!r.difference_certified) {
+    ok = false;
+    std::cout << "difference header NOT written (" << o.difference_header
+              << "): the filtered difference loop is not certified (stable with the decay margin "
+                 "over Q)\n";
+    return "";
+  }
+  return make_estimator_header(s, r, f, o.rate, o.delay, provenance,
+                               Estimator::Kind::kFilteredDifference,
+                               difference_namespace(o.difference_header));
+}
+
 }  // namespace
 
 constexpr const char* kExitCodes =
@@ -593,6 +618,10 @@ int main(int argc, char** argv) {
     sc->add_option("--estimator-header", o.estimator_header,
                    "write the observer's firmware header (spec with [sensors]; written only when "
                    "the observer loop is certified, else exit 1)");
+    sc->add_option("--difference-header", o.difference_header,
+                   "write the filtered difference's firmware header, in the estimator header's "
+                   "format, namespace imptrack::params::<file name without .hpp> (spec with "
+                   "[sensors]; written only when the difference loop is certified, else exit 1)");
     sc->add_flag("--no-min-rate", o.no_min_rate, "skip the minimum-stable-rate search");
     sc->add_flag("--no-min-spool", o.no_min_spool,
                  "skip the minimum-spool-bandwidth search (spec with [actuator])");
@@ -635,6 +664,23 @@ int main(int argc, char** argv) {
       if (!o.estimator_header.empty() &&
           (o.estimator_header == o.json || o.estimator_header == o.header))
         throw BadInput("--estimator-header names the same file as --json or --header");
+      check_output_path("--difference-header", o.difference_header);
+      if (!o.difference_header.empty()) {
+        if (o.difference_header == o.json || o.difference_header == o.header ||
+            o.difference_header == o.estimator_header)
+          throw BadInput(
+              "--difference-header names the same file as --json, --header or "
+              "--estimator-header");
+        const std::string ns = difference_namespace(o.difference_header);
+        bool ident = !ns.empty() && !std::isdigit(static_cast<unsigned char>(ns[0])) &&
+                     std::filesystem::path(o.difference_header).extension() == ".hpp";
+        for (char ch : ns)
+          ident = ident && (std::isalnum(static_cast<unsigned char>(ch)) || ch == '_');
+        if (!ident)
+          throw BadInput("--difference-header: '" + o.difference_header +
+                         "': the file name must be <identifier>.hpp (the identifier is the "
+                         "header's namespace)");
+      }
     }
     s = load_spec(o.spec);
     const bool rate_given = cmd && cmd->count("--rate") > 0,
@@ -655,6 +701,10 @@ int main(int argc, char** argv) {
     if (!o.estimator_header.empty() && s.measured().size() == s.n())
       throw BadInput(
           "--estimator-header: every state is measured (no [sensors] table leaving a "
+          "state unmeasured): there is no estimator");
+    if (!o.difference_header.empty() && s.measured().size() == s.n())
+      throw BadInput(
+          "--difference-header: every state is measured (no [sensors] table leaving a "
           "state unmeasured): there is no estimator");
     if (s.sensors.present) {
       const Solvability ob = check_observability(s);
@@ -727,11 +777,15 @@ int main(int argc, char** argv) {
       bool est_ok = true;
       const std::string ehdr = estimator_header(
           o, s, ofr, f, "imptrack-design analyze --gains (" + prov_spec + ")", est_ok);
+      bool dif_ok = true;
+      const std::string dhdr = difference_header(
+          o, s, ofr, f, "imptrack-design analyze --gains (" + prov_spec + ")", dif_ok);
       std::cout << "time: total " << g6(sw.total()) << " s\n";
       write_outputs({{o.json, o.json.empty() ? "" : rep.dump(2) + "\n"},
                      {o.header, hdr},
-                     {est_ok ? o.estimator_header : "", ehdr}});
-      return est_ok ? 0 : 1;
+                     {est_ok ? o.estimator_header : "", ehdr},
+                     {dif_ok ? o.difference_header : "", dhdr}});
+      return est_ok && dif_ok ? 0 : 1;
     }
     if (sy->parsed()) {
       const SynthResult sr = synthesize(s, o.rate, o.delay);
@@ -852,7 +906,10 @@ int main(int argc, char** argv) {
       bool est_ok = true;
       const std::string ehdr = estimator_header(
           o, s, ofr, sr.f, "imptrack-design synthesize (" + prov_spec + ")", est_ok);
-      ok = ok && est_ok;
+      bool dif_ok = true;
+      const std::string dhdr = difference_header(
+          o, s, ofr, sr.f, "imptrack-design synthesize (" + prov_spec + ")", dif_ok);
+      ok = ok && est_ok && dif_ok;
       const double t_header = sw.lap();
       std::cout << "time: search " << g6(sr.seconds) << " s, analysis " << g6(t_analysis)
                 << " s, step intervals " << g6(t_steps) << " s, verification " << g6(t_verify)
@@ -868,7 +925,8 @@ int main(int argc, char** argv) {
                          {"header", t_header}};
       write_outputs({{o.json, o.json.empty() ? "" : rep.dump(2) + "\n"},
                      {o.header, hdr},
-                     {est_ok ? o.estimator_header : "", ehdr}});
+                     {est_ok ? o.estimator_header : "", ehdr},
+                     {dif_ok ? o.difference_header : "", dhdr}});
       return ok ? 0 : 1;
     }
   } catch (const SpecError& e) {

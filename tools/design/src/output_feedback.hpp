@@ -32,21 +32,25 @@ struct OutputFeedbackReport {
   std::vector<std::size_t> measured;
   std::vector<LoopCertificate> loops;  // full state, observer, filtered difference
   double rho_required = 0;
-  bool observer_certified = false;  // the observer loop is stable with the decay margin
+  bool observer_certified = false;    // the observer loop is stable with the decay margin
+  bool difference_certified = false;  // the filtered difference loop, the same rule
 };
 OutputFeedbackReport output_feedback_analysis(const Spec& s, const std::vector<double>& f,
                                               double rate_hz, int delay, bool with_min_rate);
 void print_output_feedback(std::ostream& os, const Spec& s, const OutputFeedbackReport& r);
 
-// The firmware header of the observer (imptrack/estimator.hpp's EstimatorParams, double and
-// float, physical units; namespace imptrack::params::<header_namespace>_estimator), with the
+// The firmware header of an estimator of the report (kind: the observer or the filtered
+// difference; imptrack/estimator.hpp's EstimatorParams, double and float, physical units;
+// namespace imptrack::params::<ns>, by default <header_namespace>_estimator), with the
 // certificate of its loop in the comments, and the fixed-point coefficients (estimator_fixed) for
-// the controller header of gains f at the same rate and delay. Only for a certified observer
-// loop (r.observer_certified): otherwise throws std::logic_error, so an estimator that is not
-// certified is never written.
+// the controller header of gains f at the same rate and delay. Only for a certified loop
+// (r.observer_certified, r.difference_certified): otherwise throws std::logic_error, so an
+// estimator that is not certified is never written.
 std::string make_estimator_header(const Spec& s, const OutputFeedbackReport& r,
                                   const std::vector<double>& f, double rate_hz, int delay,
-                                  const std::string& provenance);
+                                  const std::string& provenance,
+                                  Estimator::Kind kind = Estimator::Kind::kObserver,
+                                  const std::string& ns = "");
 
 // The estimator's fixed-point scaling on the controller's (cf): its inputs and outputs are the
 // controller's signals (x in sx, u in su, values Q<cf.qv>); each state w_k is bounded over any
