@@ -58,9 +58,16 @@ grep -qx 'hydraulic_two_tone_1khz n=3 r=4 rate=1000 delay=1 spec=hydraulic_two_t
   || { echo "FAIL: --list-params:"; cat "$tmp/list"; fail=1; }
 grep -qx 'dc_motor_1khz n=3 r=3 rate=1000 delay=1 spec=dc_motor layout=dc_motor' "$tmp/list" \
   || { echo "FAIL: --list-params:"; cat "$tmp/list"; fail=1; }
-# Each set's spec name is the one its generated header states.
-while read -r name _ _ _ _ spec _; do
-  grep -q "(spec '${spec#spec=}')" "$src/firmware/include/imptrack/params/$name.hpp" \
-    || { echo "FAIL: $name.hpp does not state spec '${spec#spec=}'"; fail=1; }
+# Each set's spec name is the one its generated headers state (its controller header <name>.hpp
+# if it has its own, its estimator header if it has the estimator stage).
+while read -r name _ _ _ _ spec _ est; do
+  hdrs=()
+  [[ -e $src/firmware/include/imptrack/params/$name.hpp ]] && hdrs+=("$name.hpp")
+  [[ $est == estimator=* ]] && hdrs+=("${est#estimator=}.hpp")
+  [[ ${#hdrs[@]} -gt 0 ]] || { echo "FAIL: no generated header for the set $name"; fail=1; }
+  for h in "${hdrs[@]}"; do
+    grep -q "(spec '${spec#spec=}')" "$src/firmware/include/imptrack/params/$h" \
+      || { echo "FAIL: $h does not state spec '${spec#spec=}'"; fail=1; }
+  done
 done < "$tmp/list"
 exit $fail

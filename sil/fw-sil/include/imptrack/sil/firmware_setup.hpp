@@ -19,6 +19,7 @@
 #include "imptrack/app/node.hpp"
 #include "imptrack/params/dc_motor_1khz.hpp"
 #include "imptrack/params/hydraulic_1khz.hpp"
+#include "imptrack/params/hydraulic_difference_1khz_estimator.hpp"
 #include "imptrack/params/hydraulic_observer_1khz.hpp"
 #include "imptrack/params/hydraulic_observer_1khz_estimator.hpp"
 #include "imptrack/params/hydraulic_step_sine_1khz.hpp"
@@ -35,7 +36,9 @@ namespace hp = imptrack::params::hydraulic_1khz;  // the shipped parameter set (
 // layout its plant's sensors send (protocol::kSensorLayouts), `limits` the plausibility limits
 // in that layout's units, `needs` the SENSOR signals the set's control law reads (full-state
 // feedback: all three; an axis whose layout lacks one of them refuses to start,
-// app::FaultCode::kSensorLayout).
+// app::FaultCode::kSensorLayout), `estimator` the namespace (under imptrack::params) of the
+// generated estimator header of a set with the estimator stage (output feedback), null for
+// full-state feedback.
 struct ParamSet {
   const char* name;
   const char* spec;
@@ -45,6 +48,7 @@ struct ParamSet {
   const protocol::SensorLayout* layout = &protocol::kHydraulicSensor;
   const app::SensorLimits* limits = &app::kHydraulicLimits;
   protocol::SignalMask needs = protocol::kAllSignals;
+  const char* estimator = nullptr;
 };
 
 // One entry from a generated header's namespace (its orders, rate and delay) and the plant's
@@ -52,8 +56,9 @@ struct ParamSet {
 template <std::size_t N, std::size_t R>
 constexpr ParamSet param_set(const char* name, const char* spec, double rate_hz, int delay,
                              const protocol::SensorLayout& layout, const app::SensorLimits& limits,
-                             protocol::SignalMask needs = protocol::kAllSignals) {
-  return {name, spec, N, R, rate_hz, delay, &layout, &limits, needs};
+                             protocol::SignalMask needs = protocol::kAllSignals,
+                             const char* estimator = nullptr) {
+  return {name, spec, N, R, rate_hz, delay, &layout, &limits, needs, estimator};
 }
 
 namespace ss_ = params::hydraulic_step_sine_1khz;
@@ -61,9 +66,11 @@ namespace tt_ = params::hydraulic_two_tone_1khz;
 namespace dm_ = params::dc_motor_1khz;
 namespace oc_ = params::hydraulic_observer_1khz;
 inline constexpr const char* kDefaultParamSet = "hydraulic_1khz";
-// The set with the estimator stage (output feedback): its estimator feeds the command of the
-// delay it was designed for, so a run must have that delay.
+// The sets with the estimator stage (output feedback): an estimator feeds the command of the
+// delay it was designed for, so a run must have that delay. Both use the observer set's
+// controller header (the shipped gains).
 inline constexpr const char* kObserverParamSet = "hydraulic_observer_1khz";
+inline constexpr const char* kDifferenceParamSet = "hydraulic_difference_1khz";
 inline constexpr ParamSet kParamSets[] = {
     param_set<hp::kN, hp::kR>("hydraulic_1khz", "hydraulic", hp::kRateHz, hp::kDelaySamples,
                               protocol::kHydraulicSensor, app::kHydraulicLimits),
@@ -76,10 +83,15 @@ inline constexpr ParamSet kParamSets[] = {
     param_set<dm_::kN, dm_::kR>("dc_motor_1khz", "dc_motor", dm_::kRateHz, dm_::kDelaySamples,
                                 protocol::kDcMotorSensor, app::kDcMotorLimits),
     // the shipped gains with position and load pressure only: the velocity from the observer
-    param_set<oc_::kN, oc_::kR>(kObserverParamSet, "hydraulic_observer", oc_::kRateHz,
-                                oc_::kDelaySamples, protocol::kHydraulicSensor,
-                                app::kHydraulicLimits,
-                                protocol::signal_bit(0) | protocol::signal_bit(2)),
+    param_set<oc_::kN, oc_::kR>(
+        kObserverParamSet, "hydraulic_observer", oc_::kRateHz, oc_::kDelaySamples,
+        protocol::kHydraulicSensor, app::kHydraulicLimits,
+        protocol::signal_bit(0) | protocol::signal_bit(2), "hydraulic_observer_1khz_estimator"),
+    // the same with the velocity from the hand-written filtered difference of x_p (100 Hz)
+    param_set<oc_::kN, oc_::kR>(
+        kDifferenceParamSet, "hydraulic_observer", oc_::kRateHz, oc_::kDelaySamples,
+        protocol::kHydraulicSensor, app::kHydraulicLimits,
+        protocol::signal_bit(0) | protocol::signal_bit(2), "hydraulic_difference_1khz_estimator"),
 };
 
 // The axis's supervision for the set: its sensor layout, limits and needed signals.
@@ -96,9 +108,7 @@ inline const ParamSet* find_param_set(std::string_view name) {
 }
 
 // Whether the set's axis has the estimator stage.
-inline bool uses_estimator(const ParamSet& p) {
-  return std::string_view(p.name) == kObserverParamSet;
-}
+inline bool uses_estimator(const ParamSet& p) { return p.estimator != nullptr; }
 
 // "hydraulic_1khz, hydraulic_step_sine_1khz, ..." (for an unknown name's error).
 inline std::string param_set_names() {
@@ -107,13 +117,15 @@ inline std::string param_set_names() {
   return s;
 }
 
-// One line per set: NAME n=N r=R rate=HZ delay=D spec=SPEC layout=LAYOUT (--list-params).
+// One line per set: NAME n=N r=R rate=HZ delay=D spec=SPEC layout=LAYOUT, and estimator=NS for
+// a set with the estimator stage (--list-params).
 inline std::string param_set_table() {
   std::string s;
   for (const ParamSet& p : kParamSets) {
-    char line[240];
-    std::snprintf(line, sizeof line, "%s n=%zu r=%zu rate=%g delay=%d spec=%s layout=%s\n", p.name,
-                  p.n, p.r, p.rate_hz, p.delay, p.spec, p.layout->name);
+    char line[320];
+    std::snprintf(line, sizeof line, "%s n=%zu r=%zu rate=%g delay=%d spec=%s layout=%s%s%s\n",
+                  p.name, p.n, p.r, p.rate_hz, p.delay, p.spec, p.layout->name,
+                  p.estimator ? " estimator=" : "", p.estimator ? p.estimator : "");
     s += line;
   }
   return s;
@@ -214,11 +226,18 @@ decltype(auto) with_params(const std::string& set, const std::string& arith, Fn&
   namespace dm = params::dc_motor_1khz;
   namespace oc = params::hydraulic_observer_1khz;
   namespace ob = params::hydraulic_observer_1khz_estimator;
+  namespace df = params::hydraulic_difference_1khz_estimator;
   static_assert(ob::kDelaySamples == oc::kDelaySamples && ob::kRateHz == oc::kRateHz);
+  static_assert(df::kDelaySamples == oc::kDelaySamples && df::kRateHz == oc::kRateHz);
   if (set == kObserverParamSet) {
     return detail::with_observer_arith<oc::kDouble, oc::kFloat, oc::kFixed, oc::kFixedScaling,
                                        ob::kDouble, ob::kFloat, ob::kFixed, ob::kMeasured,
                                        ob::kDelaySamples>(arith, fn);
+  }
+  if (set == kDifferenceParamSet) {
+    return detail::with_observer_arith<oc::kDouble, oc::kFloat, oc::kFixed, oc::kFixedScaling,
+                                       df::kDouble, df::kFloat, df::kFixed, df::kMeasured,
+                                       df::kDelaySamples>(arith, fn);
   }
   if (set == "hydraulic_step_sine_1khz") {
     return detail::with_arith<ss::kDouble, ss::kFloat, ss::kFixed, ss::kFixedScaling>(arith, fn);
