@@ -99,8 +99,9 @@ if(TARGET imptrack_sil_inprocess)
   target_compile_definitions(test_sil_spec PRIVATE
     IMPTRACK_SPEC_DIR="${PROJECT_SOURCE_DIR}/tools/design/specs")
 endif()
-# Output feedback in the SIL path, in process: the observer parameter set beside full state on
-# the linear and the nonlinear plant, and the SENSOR velocity field not read (about a minute).
+# Output feedback in the SIL path, in process: the observer and the filtered difference parameter
+# sets beside full state on the linear and the nonlinear plant, and the SENSOR velocity field not
+# read (about a minute).
 if(TARGET imptrack_sil_inprocess)
   imptrack_add_test(test_sil_observer.cpp LABEL sil LIBS imptrack::sil_inprocess imptrack::model
                     TIMEOUT 900)
