@@ -141,6 +141,10 @@ int run(int argc, char** argv) {
   app.add_option("--sensor-set", o.s.sensor_set,
                  "the SENSOR layout on the bus, plant and firmware alike (default: the parameter "
                  "set's); hydraulic_position_pressure leaves the velocity off the bus");
+  app.add_option("--noise-seed", o.s.noise_seed, "sensor noise seed")->capture_default_str();
+  app.add_option("--noise-position", o.s.noise_position, "sensor noise std (m)");
+  app.add_option("--noise-velocity", o.s.noise_velocity, "sensor noise std (m/s)");
+  app.add_option("--noise-pressure", o.s.noise_pressure, "sensor noise std (Pa)");
   app.add_option("--pressure-offset", o.s.pressure_offset,
                  "sensor model: the load pressure's zero error (Pa)");
   app.add_option("--position-resolution", o.s.position_resolution,

@@ -106,6 +106,12 @@ if(TARGET imptrack_sil_inprocess)
   imptrack_add_test(test_sil_observer.cpp LABEL sil LIBS imptrack::sil_inprocess imptrack::model
                     TIMEOUT 900)
 endif()
+# Sensor sets (the hydraulic axis without a velocity sensor) and the sensor models, in process:
+# the estimator sets on it, a full-state set refusing it, realistic sensors over the box.
+if(TARGET imptrack_sil_inprocess)
+  imptrack_add_test(test_sil_sensor_set.cpp LABEL sil LIBS imptrack::sil_inprocess imptrack::model
+                    TIMEOUT 900)
+endif()
 if(TARGET imptrack-sil-inprocess AND TARGET imptrack-fw-sil AND TARGET imptrack-plant)
   imptrack_add_command_test(sil_spec_bad_input LABEL sil TIMEOUT 60
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spec_bad_input.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})

@@ -81,12 +81,15 @@ TEST(SilObserver, LinearPlantTracksAtEveryVertexWithPositionAndPressureOnly) {
 }
 
 // The SENSOR frame's velocity field carries noise (0.1 m/s rms, inside the plausibility range):
-// the estimator sets' runs are the same to the byte, the full-state set's is not.
+// the estimator sets' runs are the same to the byte, the full-state set's is not. The bus carries
+// the full hydraulic sensor set here (the estimator sets' own leaves the velocity off the bus,
+// so the noise would not even be sent: test_sil_sensor_set).
 TEST(SilObserver, TheSensorVelocityFieldIsNotRead) {
   auto csv_of = [](const std::string& params, double noise) {
     std::FILE* f = std::tmpfile();
     EXPECT_NE(f, nullptr);
     ip::Settings set;
+    set.sensor_set = "hydraulic";
     set.duration_s = 20.0;
     set.noise_seed = 7;
     set.noise_velocity = noise;

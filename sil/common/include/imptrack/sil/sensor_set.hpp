@@ -34,8 +34,8 @@ inline std::string sensor_set_table() {
 // The sensor set called `name` for a plant whose states are `plant`'s (its default layout), or
 // null with `why` saying what is wrong (unknown name, another plant's states).
 inline const protocol::SensorLayout* choose_sensor_set(const std::string& name,
-                                                      const protocol::SensorLayout& plant,
-                                                      std::string& why) {
+                                                       const protocol::SensorLayout& plant,
+                                                       std::string& why) {
   const protocol::SensorLayout* l = protocol::find_sensor_layout_named(name.c_str());
   if (l == nullptr) {
     why = "'" + name + "': unknown sensor set; known: " + sensor_set_table();
