@@ -12,6 +12,7 @@ usage, 125 candump (the bus machinery) could not be started.
 import argparse
 import os
 import socket
+import subprocess
 import sys
 import time
 
@@ -46,7 +47,7 @@ def parser():
     ap.add_argument("--spec", help="a design spec: the plant's (imptrack-plant --spec; --plant "
                     "must be linear) and checked by the firmware (imptrack-fw-sil --spec)")
     ap.add_argument("--sensor-set", help="the SENSOR layout on the bus, passed to plant and "
-                    "firmware (--sensor-set of both; default: each its own)")
+                    "firmware (--sensor-set of both; default: the parameter set's layout)")
     ap.add_argument("--sched-fifo", metavar="PRIO", type=_priority,
                     help="SCHED_FIFO priority 1..99, passed to plant and firmware")
     ap.add_argument("--mlockall", action="store_true", help="passed to plant and firmware")
@@ -55,6 +56,21 @@ def parser():
     ap.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                     help="NAME (min, nominal, max, v0..v7) or NAME=beta,ktp,kf")
     return ap
+
+
+def param_set_layout(fw, params):
+    """The SENSOR layout of the firmware's parameter set (imptrack-fw-sil --list-params), or
+    None with the reason."""
+    r = subprocess.run([fw, "--params", params, "--list-params"], capture_output=True, text=True)
+    if r.returncode != 0:
+        return None, r.stderr.strip()
+    for line in r.stdout.splitlines():
+        f = line.split()
+        if f and f[0] == params:
+            for x in f[1:]:
+                if x.startswith("layout="):
+                    return x[len("layout="):], ""
+    return None, f"imptrack-fw-sil --list-params names no layout for '{params}'"
 
 
 def main(argv):
@@ -82,8 +98,15 @@ def main(argv):
     if a.params != "hydraulic_1khz" or a.spec:
         fw_args += ["--params", a.params]
     spec_args = ["--spec", a.spec] if a.spec else []
-    if a.sensor_set:
-        spec_args += ["--sensor-set", a.sensor_set]
+    # The bus's sensor set: the one given, else the parameter set's layout, told to both programs
+    # (the plant alone would send its own plant's full layout).
+    sensor_set = a.sensor_set
+    if not sensor_set:
+        sensor_set, why = param_set_layout(fw, a.params)
+        if sensor_set is None:
+            print(f"{PROG}: --params {a.params}: {why}", file=sys.stderr)
+            return 2
+    spec_args += ["--sensor-set", sensor_set]
     fw_args += spec_args
     if a.realtime:
         mode_args = ["--realtime", "--substeps", substeps]
