@@ -181,6 +181,7 @@ class PlantLoop {
   // Supervisor role: after the firmware reports a fault, pulse EnableRequest low for one cycle
   // (a fault reset, rising edge) every kResetEvery cycles until it runs again.
   static constexpr long kResetEvery = 50;
+  static constexpr long kResetsSaid = 3;  // fault resets reported on stderr
 
   Stats& st() { return result_.stats; }
 
@@ -198,7 +199,15 @@ class PlantLoop {
       pulse = true;
       since_reset_ = 0;
       ++st().fault_resets;
-      std::fprintf(stderr, "imptrack-plant: step %ld: firmware reports a fault; fault reset\n", k);
+      // The first few said; a firmware that stays in FAULT (a refused configuration) would
+      // otherwise fill the log with one line per reset. The summary counts them all.
+      if (st().fault_resets <= kResetsSaid) {
+        std::fprintf(stderr, "imptrack-plant: step %ld: firmware reports a fault; fault reset%s\n",
+                     k,
+                     st().fault_resets == kResetsSaid
+                         ? " (further resets are counted in the summary's fault_resets)"
+                         : "");
+      }
     }
     ++since_reset_;
     ref.enable_request = !pulse;

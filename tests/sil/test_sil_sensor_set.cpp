@@ -168,9 +168,10 @@ void sensor_model_table(bool nonlinear) {
   std::vector<model::Scenario> pts{{"nominal", model::kQNominal}};
   for (const auto& v : model::box_vertices()) pts.push_back(v);
   const char* sets[] = {"hydraulic_1khz", "hydraulic_observer_1khz", "hydraulic_difference_1khz"};
-  std::printf("%s plant, sensors: 1 um resolution + 0.5 um rms, P_L offset 0.2 MPa + 20 kPa rms; "
-              "max |e| last 10 s (m) / peak |u| (V)\n",
-              nonlinear ? "nonlinear" : "linear");
+  std::printf(
+      "%s plant, sensors: 1 um resolution + 0.5 um rms, P_L offset 0.2 MPa + 20 kPa rms; "
+      "max |e| last 10 s (m) / peak |u| (V)\n",
+      nonlinear ? "nonlinear" : "linear");
   std::printf("%-8s %-22s %-22s %-22s\n", "q", "full state", "observer", "difference");
   double worst[3] = {0, 0, 0};
   int met[3] = {0, 0, 0};
@@ -197,9 +198,10 @@ void sensor_model_table(bool nonlinear) {
     }
     std::printf("\n");
   }
-  std::printf("worst over the box: full state %.3e m (20 um met at %d of 9), observer %.3e m (%d "
-              "of 9), difference %.3e m (%d of 9)\n",
-              worst[0], met[0], worst[1], met[1], worst[2], met[2]);
+  std::printf(
+      "worst over the box: full state %.3e m (20 um met at %d of 9), observer %.3e m (%d "
+      "of 9), difference %.3e m (%d of 9)\n",
+      worst[0], met[0], worst[1], met[1], worst[2], met[2]);
   if (nonlinear) {
     EXPECT_LE(worst[1], 2.0 * worst[0]) << "the observer against full state";
   }
