@@ -17,6 +17,7 @@ s = json.load(open(sys.argv[1]))
 want = hashlib.sha256(open(sys.argv[2], "rb").read()).hexdigest()
 print(f"summary.json: status {s['status']}, params {s.get('params')}, spec {s.get('spec')}")
 ok = (s["status"] == "ok" and s.get("params") == "hydraulic_two_tone_1khz"
+      and s.get("sensor_set") == "hydraulic"
       and s.get("spec", {}).get("name") == "hydraulic_two_tone"
       and s["spec"].get("file") == sys.argv[2] and s["spec"].get("sha256") == want)
 sys.exit(0 if ok else 1)
@@ -40,6 +41,8 @@ for name, x in sc.items():
     print(f"  {name}: max|e| last 10 s {x['max_abs_error_last_10s']:.4g} {x['units']['error']}, "
           f"peak |u| {x['peak_abs_voltage_v']:.4g} V, q {x['spec']['q']}")
 ok = (s["status"] == "ok" and s.get("params") == "dc_motor_1khz"
+      and s.get("sensor_set") == "dc_motor"
+      and all(x["sensors"]["set"] == "dc_motor" for x in sc.values())
       and req == {"max_abs_error_last_10s": 1e-3, "error_unit": "rad", "peak_abs_voltage_v": 12.0}
       and set(sc) == {"nominal", "v2"}
       and all(x["max_abs_error_last_10s"] <= 1e-3 and x["peak_abs_voltage_v"] <= 12.0
