@@ -184,6 +184,8 @@ sensors 'measured = "x_p"';             expect sensors-not-array "sensors.measur
 sensors 'measured = ["P_L"]';           expect sensors-unobservable "sensors.measured'.*not observable from the measured states \[P_L\] at q = \(beta=" synthesize --spec "$tmp/sensors.toml"
 sensors 'measured = ["x_p"]' 'observer_bandwidth_hz = 500'; expect sensors-bandwidth-nyquist "sensors.observer_bandwidth_hz'.*Nyquist" synthesize --spec "$tmp/sensors.toml"
 sensors 'measured = ["x_p"]' 'difference_cutoff_hz = 0'; expect sensors-cutoff "sensors.difference_cutoff_hz'.*must be > 0" synthesize --spec "$tmp/sensors.toml"
+sensors 'measured = ["x_p", "P_L"]' 'observer_channel = "v_p"'; expect sensors-channel-unmeasured "sensors.observer_channel'.*'v_p' is not a measured state \(one of: x_p, P_L\)" synthesize --spec "$tmp/sensors.toml"
+sensors 'measured = ["x_p", "P_L"]' 'observer_channel = 1'; expect sensors-channel-not-string "sensors.observer_channel'.*must be a measured state's name" synthesize --spec "$tmp/sensors.toml"
 # unobservable only at some q of the box (p = 0, a vertex; observable at the nominal p = 0.5): that q is named
 printf '%s\n' '[plant]' 'states = ["x1", "x2"]' 'A = [["0", "p"], ["0", "-1"]]' 'b = [1, 1]' 'c = [1, 0]' \
   'd = [0, 1]' '[[uncertain]]' 'name = "p"' 'min = 0' 'nominal = 0.5' 'max = 1' '[reference]' 'd = [0.0]' \

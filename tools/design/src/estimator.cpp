@@ -367,6 +367,7 @@ ObserverChoice choose_observer(const Spec& s, const Spec& ls, const std::vector<
   }
   bool any = false;
   for (std::size_t ch : observer_channels(s, ts)) {
+    if (!s.sensors.observer_channel.empty() && s.states[ch] != s.sensors.observer_channel) continue;
     for (double bw : bws) {
       const Estimator e = design_observer(s, ts, bw, ch);
       const LoopBuilder loop = [&](const Spec& sp, const std::vector<double>& t, double h) {
@@ -383,6 +384,9 @@ ObserverChoice choose_observer(const Spec& s, const Spec& ls, const std::vector<
       }
     }
   }
+  if (!any && !s.sensors.observer_channel.empty())
+    throw std::invalid_argument("sensors.observer_channel: " + s.sensors.observer_channel +
+                                " does not observe the unmeasured states");
   if (!any) throw std::invalid_argument("observer: no measured channel observes the others");
   return best;
 }

@@ -67,14 +67,22 @@ OutputFeedbackReport output_feedback_analysis(const Spec& s, const std::vector<d
     const ObserverChoice oc = choose_observer(s, ls, f, ts, delay);
     const double bw = oc.est.bandwidth_hz;
     const std::size_t ch = oc.est.channel;
-    obs.rule = s.sensors.observer_bandwidth_hz > 0
-                   ? "poles at sensors.observer_bandwidth_hz = " + g6(bw) + " Hz; channel " +
-                         s.states[ch] + " chosen by the tool (largest robustness margin among " +
-                         std::to_string(oc.candidates) + " channels)"
-                   : "poles at " + g6(bw) + " Hz, correction from " + s.states[ch] +
-                         ", chosen by the tool: largest robustness margin among " +
-                         std::to_string(oc.candidates) +
-                         " candidates (measured channels x bandwidths rate x {0.005 .. 0.3})";
+    const bool bw_given = s.sensors.observer_bandwidth_hz > 0;
+    const bool ch_given = !s.sensors.observer_channel.empty();
+    if (bw_given && ch_given) {
+      obs.rule = "poles at sensors.observer_bandwidth_hz = " + g6(bw) +
+                 " Hz, correction from sensors.observer_channel = " + s.states[ch];
+    } else if (bw_given) {
+      obs.rule = "poles at sensors.observer_bandwidth_hz = " + g6(bw) + " Hz; channel " +
+                 s.states[ch] + " chosen by the tool (largest robustness margin among " +
+                 std::to_string(oc.candidates) + " channels)";
+    } else {
+      obs.rule = "poles at " + g6(bw) + " Hz, correction from " + s.states[ch] +
+                 (ch_given ? " (sensors.observer_channel)" : "") +
+                 ", chosen by the tool: largest robustness margin among " +
+                 std::to_string(oc.candidates) + " candidates (" +
+                 (ch_given ? "" : "measured channels x ") + "bandwidths rate x {0.005 .. 0.3})";
+    }
     certify(
         obs, ls, f, rate_hz, delay, with_min_rate,
         [s, bw, ch](double h) { return design_observer(s, h, bw, ch); }, r.rho_required);

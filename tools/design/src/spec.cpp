@@ -761,7 +761,8 @@ void parse_sensors(const Json& root, Spec& s) {
   for (std::size_t i = 0; i < s.n(); ++i) s.sensors.measured.push_back(i);
   if (!root.contains("sensors")) return;
   const Json& t = table(root["sensors"], "sensors");
-  check_keys(t, "sensors", {"measured", "observer_bandwidth_hz", "difference_cutoff_hz"});
+  check_keys(t, "sensors",
+             {"measured", "observer_bandwidth_hz", "difference_cutoff_hz", "observer_channel"});
   s.sensors.present = true;
   if (t.contains("measured")) {
     const Json& m = t["measured"];
@@ -799,6 +800,22 @@ void parse_sensors(const Json& root, Spec& s) {
       throw SpecError(std::string("sensors.") + key, "must be > 0 Hz (got " + fmt_g(v) + ")");
     (std::string(key) == "observer_bandwidth_hz" ? s.sensors.observer_bandwidth_hz
                                                  : s.sensors.difference_cutoff_hz) = v;
+  }
+  if (t.contains("observer_channel")) {
+    const Json& c = t["observer_channel"];
+    std::string list;
+    for (std::size_t i : s.sensors.measured) list += (list.empty() ? "" : ", ") + s.states[i];
+    if (!c.is_string())
+      throw SpecError("sensors.observer_channel",
+                      "must be a measured state's name (one of: " + list + ")");
+    const std::string name = c.get<std::string>();
+    bool ok = false;
+    for (std::size_t i : s.sensors.measured) ok = ok || s.states[i] == name;
+    if (!ok)
+      throw SpecError(
+          "sensors.observer_channel",
+          "'" + printable(name, 64) + "' is not a measured state (one of: " + list + ")");
+    s.sensors.observer_channel = name;
   }
 }
 

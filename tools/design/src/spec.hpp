@@ -100,13 +100,15 @@ struct ExoClass {
 // estimated (tools/design/src/estimator.hpp): by a reduced-order observer whose poles sit at
 // observer_bandwidth_hz (0: the tool chooses, see estimator.hpp) and, for comparison, by the
 // filtered difference of a measured state whose derivative the unmeasured state is (first-order
-// filter at difference_cutoff_hz; 0: rate / 10). Without the table every state is measured
+// filter at difference_cutoff_hz; 0: rate / 10). observer_channel names the measured state the
+// observer corrects from (empty: the tool chooses). Without the table every state is measured
 // (full-state feedback).
 struct Sensors {
   bool present = false;
   std::vector<std::size_t> measured;  // indices into Spec::states, ascending, no duplicates
   double observer_bandwidth_hz = 0;
   double difference_cutoff_hz = 0;
+  std::string observer_channel;  // a name from measured, or empty
 };
 
 struct Param {
