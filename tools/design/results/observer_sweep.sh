@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Observer designs (correction channel x bandwidth) in the SIL with realistic sensors: for each
 # CHANNEL:BANDWIDTH_HZ, write the observer set's estimator header for that design (imptrack-design
-# analyze on tools/design/specs/hydraulic_observer.toml plus the two [sensors] keys), rebuild
+# analyze on tools/design/specs/hydraulic_observer.toml with its two [sensors] keys replaced), rebuild
 # imptrack-sil-inprocess, and run the observer set (double, delay 1, 60 s) at nominal and
 # v0..v7 on the linear and the nonlinear plant, with exact sensors and with the realistic ones of
 # tests/sil/test_sil_sensor_set (1 um position resolution + 0.5 um rms, P_L offset 0.2 MPa +
@@ -30,7 +30,8 @@ real=(--position-resolution 1e-6 --noise-position 0.5e-6 --pressure-offset 2e5
       --noise-pressure 2e4 --noise-seed 11)
 for d in "$@"; do
   ch=${d%%:*} bw=${d#*:}
-  { cat "$spec"; printf 'observer_bandwidth_hz = %s\nobserver_channel = "%s"\n' "$bw" "$ch"; } > "$tmp/s.toml"
+  { sed '/^observer_bandwidth_hz =/d; /^observer_channel =/d' "$spec"
+    printf 'observer_bandwidth_hz = %s\nobserver_channel = "%s"\n' "$bw" "$ch"; } > "$tmp/s.toml"
   "$tool" analyze --spec "$tmp/s.toml" --gains="$gains" --rate 1000 --delay 1 --no-min-spool \
     --estimator-header "$header" > "$tmp/analyze.txt"
   cmake --build --preset host -j2 --target imptrack-sil-inprocess > "$tmp/build.log" ||
