@@ -10,8 +10,10 @@
 //     zero error with 20 kPa rms noise) at the nominal q and the 8 vertices, 60 s, on the linear
 //     and the nonlinear plant: the figures of the three sets side by side; asserted on the
 //     linear plant that every set meets 20 um / 10 V; on the nonlinear plant that every run
-//     completes without the safe state within 10 V, and the observer's worst tail error at
-//     most 2 x full state's (the observer misses 20 um at v5 there: a finding, printed).
+//     completes without the safe state within 10 V and that the observer meets 20 um (the
+//     shipped observer's bandwidth is chosen for this: docs/output-feedback.md, "Observer
+//     designs under sensor noise"; full state and the difference miss there already with exact
+//     sensors).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -190,9 +192,8 @@ void sensor_model_table(bool nonlinear) {
       met[i] += e <= kTailLimit;
       // Linear plant: every set meets the requirement. On the nonlinear plant full state and
       // the difference miss it with exact sensors already (they hunt with the seals'
-      // friction), and the observer misses it at v5 with these sensors (the pressure noise:
-      // docs/output-feedback.md); asserted there is what test_sil_observer asserts.
-      if (!nonlinear) {
+      // friction); the observer meets it.
+      if (!nonlinear || i == 1) {
         EXPECT_LE(e, kTailLimit) << p.name << " " << sets[i];
       }
     }
@@ -202,9 +203,6 @@ void sensor_model_table(bool nonlinear) {
       "worst over the box: full state %.3e m (20 um met at %d of 9), observer %.3e m (%d "
       "of 9), difference %.3e m (%d of 9)\n",
       worst[0], met[0], worst[1], met[1], worst[2], met[2]);
-  if (nonlinear) {
-    EXPECT_LE(worst[1], 2.0 * worst[0]) << "the observer against full state";
-  }
 }
 
 TEST(SilSensorSet, RealisticSensorsLinearPlant) { sensor_model_table(false); }
