@@ -4,8 +4,12 @@
 // (delay 0) to the exact plant, write one CSV row per cycle, and fail naming the first step
 // whose COMMAND is missing; on the nonlinear plant (from plant::make_plant) the same, and the
 // summary names the model and carries its figures.
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <limits>
 #include <numbers>
+#include <random>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -210,6 +214,66 @@ TEST(PlantLoopOnFakeBus, RunsTheNonlinearPlantAndTheSummaryCarriesItsFigures) {
       imptrack::plant::summary_json(linfo, r.stats, 0, 0, imptrack::sil::RealtimeReport{}, "");
   EXPECT_EQ(jl.at("plant_model"), "linear");
   EXPECT_FALSE(jl.contains("nonlinear"));
+}
+
+// The CSV row is written with std::to_chars; its bytes must be what the printf format
+// "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%.6f,%.6f,%.9e\n" gives (the format the logs and the
+// equivalence proofs were written with), for ordinary values, rounding ties, huge and tiny
+// magnitudes, signed zeros, infinities and NaNs.
+TEST(PlantCsvRow, BytesAreThoseOfThePrintfFormat) {
+  const auto via_printf = [](const imptrack::plant::CsvRow& r, bool with_u_cmd) {
+    char buf[2048];
+    if (with_u_cmd) {
+      std::snprintf(buf, sizeof buf, "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,%.6f,%.6f,%.9e\n", r.k,
+                    r.t_s, r.y_r, r.x_p, r.v_p, r.p_l, r.f_l, r.u_cmd, r.u_applied, r.e);
+    } else {
+      std::snprintf(buf, sizeof buf, "%ld,%.6f,%.9e,%.9e,%.9e,%.9e,%.9e,nan,%.6f,%.9e\n", r.k,
+                    r.t_s, r.y_r, r.x_p, r.v_p, r.p_l, r.f_l, r.u_applied, r.e);
+    }
+    return std::string(buf);
+  };
+  const auto via_writer = [](const imptrack::plant::CsvRow& r, bool with_u_cmd) {
+    char* data = nullptr;
+    std::size_t size = 0;
+    std::FILE* f = open_memstream(&data, &size);
+    imptrack::plant::write_csv_row(f, r, with_u_cmd);
+    std::fclose(f);
+    std::string out(data, size);
+    std::free(data);
+    return out;
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double special[] = {0.0,    -0.0,         1.0,         -1.0,      0.5e-6,
+                            2.5e-7, 1.0000000005, 1.5e-9,      1e300,     -1e-300,
+                            5e-324, 1.7e308,      -1.7e308,    inf,       -inf,
+                            nan,    -nan,         123.4567895, 0.0000005, 9.9999999995e-3};
+  std::mt19937_64 rng(20261225);
+  std::uniform_real_distribution<double> mant(-10.0, 10.0);
+  std::uniform_int_distribution<int> expo(-12, 8);
+  long rows = 0;
+  for (int i = 0; i < 20000; ++i) {
+    double v[9];
+    for (double& x : v) {
+      x = (i % 7 == 0) ? special[rng() % std::size(special)]
+                       : mant(rng) * std::pow(10.0, expo(rng));
+    }
+    const imptrack::plant::CsvRow r{static_cast<long>(rng() % 100000000) - (i % 2 ? 0 : 50),
+                                    v[0],
+                                    v[1],
+                                    v[2],
+                                    v[3],
+                                    v[4],
+                                    v[5],
+                                    v[6],
+                                    v[7],
+                                    v[8]};
+    for (const bool with_u_cmd : {true, false}) {
+      ASSERT_EQ(via_writer(r, with_u_cmd), via_printf(r, with_u_cmd)) << "row " << i;
+      ++rows;
+    }
+  }
+  EXPECT_EQ(rows, 40000);
 }
 
 }  // namespace
