@@ -45,6 +45,12 @@ for i in $(echo "$IFACES" | tr ',' ' '); do
   ip link set "$i" up || die "ip link set $i up failed"
 done
 
+# with-vcan --sched throughput: a woken task does not preempt the running one (see with-vcan).
+if [ "${SCHED:-latency}" = throughput ]; then
+  mount -t debugfs debugfs /sys/kernel/debug 2>/dev/null
+  echo NO_WAKEUP_PREEMPTION > /sys/kernel/debug/sched/features \
+    || die "--sched throughput: cannot write /sys/kernel/debug/sched/features (a kernel without CONFIG_SCHED_DEBUG?)"
+fi
 mount -t 9p -o "$P9,ro,cache=loose" host /newroot || die "cannot mount the host root"
 mount -t proc proc /newroot/proc || die "mount /proc"
 mount -o rbind /sys /newroot/sys || die "mount /sys"

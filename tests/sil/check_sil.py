@@ -4,6 +4,9 @@
   check_sil.py box DIR          lockstep requirements per scenario + candump pairing
   check_sil.py box-nonlinear DIR  the same on the nonlinear plant, plus its chamber pressures
   check_sil.py same A.csv B.csv byte-identical files
+  check_sil.py same-frames A.log B.log  the same data frames per ID, in order, in two candump
+                                logs (STATUS aside: the idle firmware's STATUS frames before and
+                                after a run depend on the timing)
   check_sil.py realtime DIR HZ  SENSOR and COMMAND at the control rate in the candump log
 """
 import glob
@@ -20,7 +23,7 @@ SUPPLY_PA = 20.7e6 + 0.101325e6  # the nonlinear plant's default supply (absolut
 # the chamber pressures and (sil_inprocess_equivalence_nonlinear) the identity with the in-process
 # bus are.
 TRACKING_ON_NONLINEAR = False
-SENSOR, COMMAND = 0x101, 0x180
+SENSOR, COMMAND, STATUS = 0x101, 0x180, 0x6F0
 
 failures = []
 
@@ -111,6 +114,25 @@ def same(a, b):
         fail("the two lockstep runs differ")
 
 
+def same_frames(a, b):
+    def per_id(path):
+        frames = {}
+        for _, ident, data in read_log(path):
+            if ident != STATUS:
+                frames.setdefault(ident, []).append(data)
+        return frames
+    fa, fb = per_id(a), per_id(b)
+    print(f"{a}: {sum(map(len, fa.values()))} frames, {b}: {sum(map(len, fb.values()))} frames "
+          f"(STATUS aside)")
+    if not fa:
+        fail(f"{a} has no frames")
+    for ident in sorted(set(fa) | set(fb)):
+        xa, xb = fa.get(ident, []), fb.get(ident, [])
+        if xa != xb:
+            k = next((i for i, (p, q) in enumerate(zip(xa, xb)) if p != q), min(len(xa), len(xb)))
+            fail(f"0x{ident:x}: {len(xa)} against {len(xb)} frames, first difference at frame {k}")
+
+
 def realtime(d, hz):
     """Both IDs at the control rate. On a native kernel or in a network namespace the mean rate
     must be within 5 % of the control rate; in the TCG VM (no KVM here) 1 kHz deadlines are not
@@ -140,6 +162,8 @@ if __name__ == "__main__":
         box(sys.argv[2], plant="nonlinear", tracking=TRACKING_ON_NONLINEAR)
     elif mode == "same":
         same(sys.argv[2], sys.argv[3])
+    elif mode == "same-frames":
+        same_frames(sys.argv[2], sys.argv[3])
     elif mode == "realtime":
         realtime(sys.argv[2], float(sys.argv[3]))
     else:

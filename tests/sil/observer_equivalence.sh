@@ -11,7 +11,7 @@ root=$1 bin=$2 out=$3
 rm -rf "$out" && mkdir -p "$out/vcan" || exit 1
 set_args=(--duration 20 --params hydraulic_observer_1khz --plant nonlinear)
 export IMPTRACK_VM_MEM=${IMPTRACK_VM_MEM:-1536}
-"$root/sil/bus/with-vcan" --rw "$out" --smp 1 --timeout 900 --console-log "$out/vm-console.log" -- \
+"$root/sil/bus/with-vcan" --rw "$out" --smp 1 --sched throughput --timeout 900 --console-log "$out/vm-console.log" -- \
   "$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$out/vcan" --rate 1000 --delay 1 \
   "${set_args[@]}" -- nominal v5 || exit 1
 "$bin/sil/inprocess/imptrack-sil-inprocess" --out "$out/inprocess" --rate 1000 --delay 1 \

@@ -10,14 +10,16 @@ rm -rf "$out"
 mkdir -p "$out"
 export IMPTRACK_VM_MEM=${IMPTRACK_VM_MEM:-1536}
 list() { "$bin/sil/plant/imptrack-plant" --list "$1"; }
-# Lockstep on one vCPU, as tools/run-sil runs it (plant and firmware take turns; with two vCPUs
-# every wake-up crosses vCPUs, which costs more under TCG than it gains); real time keeps two.
-smp=1
-[[ $what == realtime ]] && smp=2
+# Lockstep on one vCPU with the guest's scheduler letting each process run until it blocks on
+# its next frame (with-vcan --sched throughput), as tools/run-sil runs it on a busy host (plant
+# and firmware take turns; with two vCPUs every wake-up crosses vCPUs, which under TCG costs
+# more than it gains on a loaded host); real time keeps two vCPUs and the kernel's scheduler.
+vm_args=(--smp 1 --sched throughput)
+[[ $what == realtime ]] && vm_args=(--smp 2)
 run() {  # run DIR ARGS... -- SCENARIOS...
   local dir=$1; shift
   mkdir -p "$dir"
-  "$root/sil/bus/with-vcan" --rw "$out" --smp "$smp" --timeout 2200 --console-log "$out/vm-console.log" -- \
+  "$root/sil/bus/with-vcan" --rw "$out" "${vm_args[@]}" --timeout 2200 --console-log "$out/vm-console.log" -- \
     "$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$dir" "$@"
 }
 case "$what" in
@@ -36,7 +38,10 @@ case "$what" in
     /usr/bin/python3 "$here/check_sil.py" box-nonlinear "$out/run" || status=1
     ;;
   determinism)
-    # Two lockstep runs of the same scenario must give byte-identical signals CSVs.
+    # Lockstep runs of the same scenario must give byte-identical signals CSVs and the same
+    # frames: twice in one boot, and once more in a boot whose guest runs the kernel's own
+    # scheduler (--sched latency), so that the scheduler the lockstep runs use is shown not to
+    # change the outputs.
     cat > "$out/twice.sh" <<EOS
 #!/usr/bin/env bash
 set -u
@@ -44,9 +49,13 @@ set -u
 "$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$out/b" --duration 10 -- nominal || exit 1
 EOS
     chmod +x "$out/twice.sh"
-    "$root/sil/bus/with-vcan" --rw "$out" --smp 1 --timeout 1200 --console-log "$out/vm-console.log" -- "$out/twice.sh"
+    "$root/sil/bus/with-vcan" --rw "$out" "${vm_args[@]}" --timeout 1200 --console-log "$out/vm-console.log" -- "$out/twice.sh"
     status=$?
+    "$root/sil/bus/with-vcan" --rw "$out" --smp 1 --sched latency --timeout 1200 --console-log "$out/vm-console-latency.log" -- \
+      "$root/sil/launch/sil-launch" scenarios --bin "$bin" --out "$out/c" --duration 10 -- nominal || status=1
     /usr/bin/python3 "$here/check_sil.py" same "$out/a/nominal.csv" "$out/b/nominal.csv" || status=1
+    /usr/bin/python3 "$here/check_sil.py" same "$out/a/nominal.csv" "$out/c/nominal.csv" || status=1
+    /usr/bin/python3 "$here/check_sil.py" same-frames "$out/a/candump.log" "$out/c/candump.log" || status=1
     ;;
   realtime)
     run "$out/run" --realtime --rate 1000 --duration 5 -- nominal

@@ -29,7 +29,7 @@ for s in "${sets[@]}"; do
 done
 export IMPTRACK_VM_MEM=${IMPTRACK_VM_MEM:-1536}
 start=$(date +%s)
-"$root/sil/bus/with-vcan" --rw "$out" --smp 1 --timeout 900 --console-log "$out/vm-console.log" -- \
+"$root/sil/bus/with-vcan" --rw "$out" --smp 1 --sched throughput --timeout 900 --console-log "$out/vm-console.log" -- \
   /bin/bash -c "${launch[*]}" || exit 1
 echo "spec_equivalence: VM boot and runs $(($(date +%s) - start)) s"
 status=0

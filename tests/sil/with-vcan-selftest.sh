@@ -5,7 +5,8 @@
 # working directory kept, two interfaces, a cansend -> candump exchange, host interfaces
 # untouched, --timeout (124; in the VM enforced by the guest, and by the host when the guest is
 # unresponsive), a VM that cannot boot (clear error naming the console log, 125, no hang),
-# missing binary, missing or non-CAN --bus interface (125).
+# missing binary, missing or non-CAN --bus interface, bad --sched (125); --sched throughput set in
+# the VM's guest kernel and a no-op with a note on the host's kernel.
 set -uo pipefail
 wv=$1 out=$2
 rm -rf "$out"; mkdir -p "$out"
@@ -74,6 +75,24 @@ grep -q "nosuchcan9" "$out/run4.stderr" && pass "missing interface named in the 
 "$wv" --bus lo -- true 2> "$out/run4b.stderr"; expect_rc 125 $? "--bus on a non-CAN interface"
 grep -q "'lo' is not a CAN interface" "$out/run4b.stderr" && pass "non-CAN interface named in the error" || fail "$(cat "$out/run4b.stderr")"
 "$wv" --timeout 1e3 -- true 2> /dev/null; expect_rc 125 $? "--timeout 1e3"
+"$wv" --sched fast -- true 2> "$out/run4c.stderr"; expect_rc 125 $? "--sched fast"
+grep -q "latency or throughput, not 'fast'" "$out/run4c.stderr" && pass "bad --sched value named" || fail "$(cat "$out/run4c.stderr")"
+
+# 3b. --sched throughput: set in the VM's guest kernel; on the host's own kernel (netns,
+#     native) it changes nothing and says so.
+if [[ $backend == vm ]]; then
+  "$wv" --quiet --backend vm --sched throughput -- sh -c 'tr " " "\n" < /sys/kernel/debug/sched/features' > "$out/sched.txt" 2> "$out/run4d.stderr"
+  expect_rc 0 $? "--sched throughput in the VM"
+  grep -qx NO_WAKEUP_PREEMPTION "$out/sched.txt" && pass "guest scheduler: NO_WAKEUP_PREEMPTION" \
+    || fail "guest sched features: $(tr '\n' ' ' < "$out/sched.txt") $(cat "$out/run4d.stderr")"
+elif [[ $backend == netns ]]; then
+  before=$(cat /sys/kernel/debug/sched/features 2> /dev/null)
+  "$wv" --sched throughput -- true 2> "$out/run4d.stderr"; expect_rc 0 $? "--sched throughput on netns"
+  grep -q "no effect on the netns backend" "$out/run4d.stderr" && pass "--sched throughput: no-effect note on netns" \
+    || fail "netns --sched note: $(cat "$out/run4d.stderr")"
+  [[ $(cat /sys/kernel/debug/sched/features 2> /dev/null) == "$before" ]] && pass "host scheduler untouched" \
+    || fail "host sched features changed"
+fi
 
 # 4. Where the kernel has CAN (netns backend): the native backend creates and removes a
 #    missing interface, and --bus uses an existing one as is.

@@ -513,6 +513,19 @@ def goals(b):
               "note": None if rnative or not rt else
               "not verifiable here: no native kernel vcan on this machine, measured in the VM "
               "(best of the two scheduling variants)"})
+    vm = b.get("vm_lockstep") or {}
+    v = vm.get("ratio_after_before")
+    cfg = vm.get("configs") or {}
+    # "before" is the original configuration only with the original programs (run-bench
+    # --vm-lockstep-before BUILD, a build with tools/bench/vm_lockstep_before.patch); without
+    # them it is the current programs on the original VM settings.
+    original = bool(cfg) and (cfg.get("before") or {}).get("bin") != (cfg.get("after") or {}).get("bin")
+    g.append({"goal": "VM lockstep >= 2 x the original configuration's steps/s (same run)",
+              "figure": v, "outputs_identical": vm.get("outputs_identical"),
+              "met": (v >= 2 and bool(vm.get("outputs_identical"))) if (original and v is not None) else None,
+              "figure_meets_target": (v >= 2) if v is not None else None,
+              "note": None if original or not vm else
+              "before ran the current programs (no --vm-lockstep-before build of the original ones)"})
     sw = b.get("inprocess_sweep") or {}
     eff = (sw.get("efficiency") or {}).get("efficiency")
     g.append({"goal": "local sweep runner: parallel efficiency on 2 cores >= 90 %", "figure": eff,
@@ -602,7 +615,7 @@ def table(b):
         sm = vm["summary"]
         add(f"| SIL lockstep in the QEMU VM (TCG), before / after (alternated boots, "
             f"{sm['before']['runs']} + {sm['after']['runs']} runs): 2 vCPUs, previous programs / "
-            f"1 vCPU, batched SocketCAN | "
+            f"1 vCPU, batched SocketCAN, guest scheduler without wake-up preemption | "
             f"{fmt(sm['before']['mean_steps_per_s'], '{:.0f}')} / "
             f"{fmt(sm['after']['mean_steps_per_s'], '{:.0f}')} steps/s, ratio "
             f"{fmt(vm.get('ratio_after_before'), '{:.2f}')}; outputs identical: "

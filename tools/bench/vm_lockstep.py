@@ -5,7 +5,7 @@ a loaded machine). Run on the host, one VM at a time (hold the machine's VM lock
 
   vm_lockstep.py --bin BUILD [--bin-before BUILD] [--with-vcan-before PATH] --out DIR
                  [--reps N] [--duration S] [--also-cpu MODEL ...] [--also-env NAME=VALUE ...]
-                 [--also-smp N]
+                 [--also-smp N ...] [--also-latency]
 
 Configurations (each boot runs tools/bench/sil_job.py's lockstep part: imptrack-fw-sil,
 imptrack-plant nominal --delay 1 for S simulated seconds, candump recording):
@@ -15,9 +15,12 @@ imptrack-plant nominal --delay 1 for S simulated seconds, candump recording):
            firmware without the batched SocketCAN send/receive); with --with-vcan-before, the
            VM started by that script (an earlier sil/bus/with-vcan, e.g. `git show
            REV:sil/bus/with-vcan` placed in that tree's sil/bus/)
-  after    1 vCPU (with-vcan's default), the programs of --bin, candump as sil/launch starts it
+  after    1 vCPU (with-vcan's default), the guest scheduler tools/run-sil asks for in lockstep
+           (with-vcan --sched throughput), the programs of --bin, candump as sil/launch starts it
+  after-latency  (--also-latency) as after, with the guest kernel's own scheduler (--sched
+           latency: a woken task may preempt the running one)
   after-MODEL  (--also-cpu MODEL) as after, with the guest CPU model MODEL (IMPTRACK_VM_CPU)
-  after-smpN   (--also-smp N) as after, with N vCPUs (with-vcan --smp N)
+  after-smpN   (--also-smp N, repeatable) as after, with N vCPUs (with-vcan --smp N)
   after-env    (--also-env NAME=VALUE, repeatable) as after, with these variables in the
                environment (with-vcan exports the caller's environment into the guest, so e.g.
                GLIBC_TUNABLES reaches plant, firmware and candump there)
@@ -43,7 +46,7 @@ STATUS_ID = "6F0"
 
 CONFIGS = {
     "before": {"smp": "2", "env": {"IMPTRACK_SIL_CANDUMP_NICE": "0"}},
-    "after": {"smp": None, "env": {}},
+    "after": {"smp": None, "env": {}, "sched": "throughput"},
 }
 
 
@@ -97,6 +100,8 @@ def one_run(a, name, rep, bin_dir):
            "--console-log", os.path.join(d, "vm-console.log"), "--timeout", "600"]
     if cfg["smp"]:
         cmd += ["--smp", cfg["smp"]]
+    if cfg.get("sched"):
+        cmd += ["--sched", cfg["sched"]]
     cmd += ["--", "/usr/bin/python3", os.path.join(ROOT, "tools", "bench", "sil_job.py"),
             "--bin", bin_dir, "--out", d, "--lockstep-duration", a.duration, "--sweeps", "",
             "--no-realtime"]
@@ -106,6 +111,7 @@ def one_run(a, name, rep, bin_dir):
             open(os.path.join(d, "with-vcan.err"), "w") as e:
         rc = subprocess.call(cmd, stdout=o, stderr=e, env=env)
     r = {"config": name, "rep": rep, "bin": bin_dir, "rc": rc, "smp": cfg["smp"] or "default",
+         "sched": cfg.get("sched") or "default",
          "env": cfg["env"], "host_wall_s": round(time.monotonic() - t0, 1),
          "load_before": l0, "load_after": loadavg()}
     ls = os.path.join(d, "lockstep")
@@ -145,13 +151,17 @@ def main():
                     help="a configuration: after, with QEMU's -cpu MODEL (repeatable)")
     ap.add_argument("--also-env", metavar="NAME=VALUE", action="append", default=[],
                     help="a configuration: after, with NAME=VALUE in the environment (repeatable)")
-    ap.add_argument("--also-smp", type=int, metavar="N",
-                    help="a configuration: after, with N vCPUs")
+    ap.add_argument("--also-smp", type=int, metavar="N", action="append", default=[],
+                    help="a configuration: after, with N vCPUs (repeatable)")
+    ap.add_argument("--also-latency", action="store_true",
+                    help="a configuration: after, with the guest kernel's own scheduler")
     a = ap.parse_args()
-    if a.also_smp is not None:
-        if not 1 <= a.also_smp <= 8:
-            ap.error(f"--also-smp {a.also_smp}: must be 1..8")
-        CONFIGS[f"after-smp{a.also_smp}"] = {"smp": str(a.also_smp), "env": {}}
+    if a.also_latency:
+        CONFIGS["after-latency"] = {"smp": None, "env": {}, "sched": "latency"}
+    for n in a.also_smp:
+        if not 1 <= n <= 8:
+            ap.error(f"--also-smp {n}: must be 1..8")
+        CONFIGS[f"after-smp{n}"] = {"smp": str(n), "env": {}, "sched": "throughput"}
     if a.also_env:
         env = {}
         for kv in a.also_env:
@@ -159,12 +169,13 @@ def main():
             if not eq or not name.replace("_", "").isalnum() or name[0].isdigit():
                 ap.error(f"--also-env '{kv}': must be NAME=VALUE with NAME a variable name")
             env[name] = value
-        CONFIGS["after-env"] = {"smp": None, "env": env}
+        CONFIGS["after-env"] = {"smp": None, "env": env, "sched": "throughput"}
     for model in a.also_cpu:
         if not model.replace("-", "").replace(",", "").replace("+", "").replace(
                 "_", "").replace(".", "").replace("=", "").isalnum():
             ap.error(f"--also-cpu '{model}': must be a QEMU CPU model name with features")
-        CONFIGS[f"after-{model}"] = {"smp": None, "env": {"IMPTRACK_VM_CPU": model}}
+        CONFIGS[f"after-{model}"] = {"smp": None, "env": {"IMPTRACK_VM_CPU": model},
+                                     "sched": "throughput"}
     if not 1 <= a.reps <= 20:
         ap.error("--reps must be 1..20")
     try:
