@@ -87,7 +87,7 @@ if [[ $backend == vm ]]; then
     || fail "guest sched features: $(tr '\n' ' ' < "$out/sched.txt") $(cat "$out/run4d.stderr")"
 elif [[ $backend == netns ]]; then
   before=$(cat /sys/kernel/debug/sched/features 2> /dev/null)
-  "$wv" --sched throughput -- true 2> "$out/run4d.stderr"; expect_rc 0 $? "--sched throughput on netns"
+  "$wv" --backend netns --sched throughput -- true 2> "$out/run4d.stderr"; expect_rc 0 $? "--sched throughput on netns"
   grep -q "no effect on the netns backend" "$out/run4d.stderr" && pass "--sched throughput: no-effect note on netns" \
     || fail "netns --sched note: $(cat "$out/run4d.stderr")"
   [[ $(cat /sys/kernel/debug/sched/features 2> /dev/null) == "$before" ]] && pass "host scheduler untouched" \
